@@ -1,0 +1,1 @@
+"""Geometry helpers shared by hands and objects: rotations and surface sampling."""

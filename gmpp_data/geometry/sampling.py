@@ -1,0 +1,62 @@
+"""Seeded, evenly spread surface sampling: a dense area-weighted sample thinned by farthest-point sampling.
+
+Random area-weighted sampling alone clumps; farthest-point sampling (FPS) over a dense sample gives an even
+spread with an exact point count, and both steps are deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+
+
+def farthest_point_sampling(points: np.ndarray, count: int, start_index: int = 0) -> np.ndarray:
+    """Greedy farthest-point sampling.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    count : number of points to keep, at most n
+    start_index : index of the first point kept
+
+    Returns
+    -------
+    (count,) int64 indices into `points`, in the order they were picked. Ties go to the lowest index.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ValueError(f"points must be (n, 3), got {points.shape}")
+    n = len(points)
+    if not 0 < count <= n:
+        raise ValueError(f"cannot pick {count} points out of {n}")
+    picked = np.empty(count, dtype=np.int64)
+    picked[0] = start_index
+    nearest = np.full(n, np.inf)
+    for i in range(1, count):
+        nearest = np.minimum(nearest, np.einsum("ij,ij->i", points - points[picked[i - 1]], points - points[picked[i - 1]]))
+        picked[i] = int(np.argmax(nearest))
+    return picked
+
+
+def sample_surface_even(
+    mesh: trimesh.Trimesh, count: int, seed: int, oversample: int = 16
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample exactly `count` evenly spread surface points.
+
+    Parameters
+    ----------
+    mesh : the surface to sample (its faces must have non-zero total area)
+    count : number of points returned
+    seed : seeds the dense area-weighted sample
+    oversample : the dense sample has `oversample * count` points
+
+    Returns
+    -------
+    points : (count, 3) float64
+    face_index : (count,) int64, the face each point lies on (use it for normals or per-face labels)
+    """
+    if len(mesh.faces) == 0 or not mesh.area > 0:
+        raise ValueError("cannot sample a surface with zero area")
+    dense, faces = trimesh.sample.sample_surface(mesh, count * oversample, seed=seed)
+    keep = farthest_point_sampling(dense, count)
+    return np.asarray(dense[keep], dtype=np.float64), np.asarray(faces[keep], dtype=np.int64)
