@@ -10,14 +10,15 @@ import numpy as np
 import trimesh
 
 
-def farthest_point_sampling(points: np.ndarray, count: int, start_index: int = 0) -> np.ndarray:
+def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | list[int] = 0) -> np.ndarray:
     """Greedy farthest-point sampling.
 
     Parameters
     ----------
     points : (n, 3) float
     count : number of points to keep, at most n
-    start_index : index of the first point kept
+    start_index : index of the first point kept, or a list of indices that are kept first (the rest are then
+        picked as far as possible from all of them)
 
     Returns
     -------
@@ -27,15 +28,23 @@ def farthest_point_sampling(points: np.ndarray, count: int, start_index: int = 0
     if points.ndim != 2 or points.shape[1] != 3:
         raise ValueError(f"points must be (n, 3), got {points.shape}")
     n = len(points)
-    if not 0 < count <= n:
-        raise ValueError(f"cannot pick {count} points out of {n}")
+    start = np.atleast_1d(np.asarray(start_index, dtype=np.int64))
+    if not len(start) <= count <= n or count == 0:
+        raise ValueError(f"cannot pick {count} points out of {n} starting from {len(start)}")
     picked = np.empty(count, dtype=np.int64)
-    picked[0] = start_index
+    picked[: len(start)] = start
     nearest = np.full(n, np.inf)
-    for i in range(1, count):
-        nearest = np.minimum(nearest, np.einsum("ij,ij->i", points - points[picked[i - 1]], points - points[picked[i - 1]]))
+    for index in start[:-1]:
+        nearest = np.minimum(nearest, _squared_distances(points, points[index]))
+    for i in range(len(start), count):
+        nearest = np.minimum(nearest, _squared_distances(points, points[picked[i - 1]]))
         picked[i] = int(np.argmax(nearest))
     return picked
+
+
+def _squared_distances(points: np.ndarray, point: np.ndarray) -> np.ndarray:
+    delta = points - point
+    return np.einsum("ij,ij->i", delta, delta)
 
 
 def sample_surface_even(

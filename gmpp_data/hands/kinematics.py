@@ -1,0 +1,94 @@
+"""Batched, differentiable forward kinematics for grasp poses q = [t (3), r6 (6), joints (DoF)].
+
+The joint chain is pytorch_kinematics' (built from the hand's normalised URDF text), so the joint order is
+exactly `get_joint_parameter_names()`: depth-first from the root, children in the order their joints appear in
+the file, fixed joints skipped. `continuous` joints rotate like revolute ones; `<mimic>` is ignored, i.e. every
+listed joint is an independent coordinate, as in the MultiDex data. The root pose comes first: a hand-frame
+point p on link L goes to the object frame as R(r6) (T_L(joints) p) + t, with r6 decoded by the robust
+symmetric decoder (geometry/rotation.py).
+"""
+
+from __future__ import annotations
+
+import pytorch_kinematics as pk
+import torch
+from pytorch_kinematics.urdf_parser_py.xml_reflection import core as _pk_xml
+
+from gmpp_data.geometry.rotation import matrix_from_rot6d
+
+_pk_xml.on_error = lambda message: None  # pk's parser prints every unknown tag to stderr
+
+
+class HandKinematics:
+    """FK over the links of one hand.
+
+    Args:
+        urdf_text: normalised URDF (see hands/urdf.py), its root link is the hand root.
+        link_names: the links to report, in the order the hand uses (depth-first).
+        dtype, device: of every tensor this object returns.
+    """
+
+    def __init__(self, urdf_text: str, link_names: list[str], dtype=torch.float32, device="cpu"):
+        self.chain = pk.build_chain_from_urdf(urdf_text.encode("utf-8")).to(dtype=dtype, device=device)
+        self.joint_names: list[str] = self.chain.get_joint_parameter_names()
+        self.link_names = list(link_names)
+        self.dtype, self.device = dtype, torch.device(device)
+        self._frames = self.chain.get_frame_indices(*self.link_names)
+
+    @property
+    def dof(self) -> int:
+        return len(self.joint_names)
+
+    def to(self, dtype=None, device=None) -> "HandKinematics":
+        """Move every cached tensor (returns self, like pytorch_kinematics' Chain.to)."""
+        self.dtype = dtype or self.dtype
+        self.device = torch.device(device) if device is not None else self.device
+        self.chain = self.chain.to(dtype=self.dtype, device=self.device)
+        self._frames = self._frames.to(self.device)
+        return self
+
+    def _as_batch(self, q) -> torch.Tensor:
+        q = torch.as_tensor(q, dtype=self.dtype, device=self.device)
+        if q.ndim == 1:
+            q = q[None]
+        if q.ndim != 2 or q.shape[1] != 9 + self.dof:
+            raise ValueError(f"q must be (B, {9 + self.dof}) = [t 3, r6 6, joints {self.dof}], got {tuple(q.shape)}")
+        return q
+
+    def link_transforms(self, q) -> torch.Tensor:
+        """Object-frame link poses.
+
+        Parameters
+        ----------
+        q : (B, 9 + DoF) or (9 + DoF,) float
+
+        Returns
+        -------
+        (B, L, 4, 4) homogeneous transforms, L = len(link_names), differentiable in q.
+        """
+        q = self._as_batch(q)
+        local = self.chain.forward_kinematics_tensor(q[:, 9:])[self._frames].transpose(0, 1)  # (B, L, 4, 4)
+        rotation = matrix_from_rot6d(q[:, 3:9])
+        out_rotation = rotation[:, None] @ local[..., :3, :3]
+        out_translation = (rotation[:, None] @ local[..., :3, 3:4]).squeeze(-1) + q[:, None, :3]
+        bottom = local[..., 3:4, :]
+        return torch.cat([torch.cat([out_rotation, out_translation[..., None]], dim=-1), bottom], dim=-2)
+
+    def transform_points(self, q, link_index, points) -> torch.Tensor:
+        """Pose link-local points.
+
+        Parameters
+        ----------
+        q : (B, 9 + DoF) float
+        link_index : (P,) int, index into link_names of each point's link
+        points : (P, 3) float, link-local coordinates
+
+        Returns
+        -------
+        (B, P, 3) object-frame positions.
+        """
+        transforms = self.link_transforms(q)
+        link_index = torch.as_tensor(link_index, dtype=torch.long, device=self.device)
+        points = torch.as_tensor(points, dtype=self.dtype, device=self.device)
+        per_point = transforms[:, link_index]  # (B, P, 4, 4)
+        return (per_point[..., :3, :3] @ points[None, :, :, None]).squeeze(-1) + per_point[..., :3, 3]

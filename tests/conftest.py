@@ -1,0 +1,39 @@
+"""Shared fixtures: the real GenDexGrasp assets (through $GMPP_ASSETS) and small helpers."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+TESTS_DIR = Path(__file__).parent
+FIXTURES = TESTS_DIR / "fixtures"
+REAL_HANDS = ("ezgripper", "barrett", "robotiq_3finger", "allegro", "shadowhand")
+
+
+def _assets_dir() -> Path | None:
+    value = os.environ.get("GMPP_ASSETS")
+    if not value:
+        return None
+    path = Path(value)
+    if not (path / "urdf" / "urdf_assets_meta.json").is_file() or not (path / "object").is_dir():
+        pytest.fail(f"GMPP_ASSETS={value} is set but is not a GenDexGrasp data folder (urdf/urdf_assets_meta.json, object/)")
+    return path.resolve()
+
+
+@pytest.fixture(scope="session")
+def assets() -> Path:
+    """The GenDexGrasp-layout data folder; skips when GMPP_ASSETS is unset, fails when it is set but wrong."""
+    path = _assets_dir()
+    if path is None:
+        pytest.skip("GMPP_ASSETS is not set: real-asset tests need the GenDexGrasp data folder (.ci/run sets it)")
+    return path
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache(tmp_path_factory):
+    """Keep generated files (procedural URDFs, decompositions) out of the user's cache."""
+    if "GMPP_CACHE" not in os.environ:
+        os.environ["GMPP_CACHE"] = str(tmp_path_factory.mktemp("gmpp-cache"))
+    yield
