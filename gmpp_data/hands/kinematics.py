@@ -29,10 +29,14 @@ class HandKinematics:
     """
 
     def __init__(self, urdf_text: str, link_names: list[str], dtype=torch.float32, device="cpu"):
-        self.chain = pk.build_chain_from_urdf(urdf_text.encode("utf-8")).to(dtype=dtype, device=device)
-        self.joint_names: list[str] = self.chain.get_joint_parameter_names()
         self.link_names = list(link_names)
         self.dtype, self.device = dtype, torch.device(device)
+        if len(self.link_names) == 1:  # a rigid one-link "hand": pytorch_kinematics needs at least one joint
+            self.chain, self.joint_names = None, []
+            self._frames = torch.zeros(1, dtype=torch.long, device=self.device)
+            return
+        self.chain = pk.build_chain_from_urdf(urdf_text.encode("utf-8")).to(dtype=dtype, device=device)
+        self.joint_names: list[str] = self.chain.get_joint_parameter_names()
         self._frames = self.chain.get_frame_indices(*self.link_names)
 
     @property
@@ -43,7 +47,8 @@ class HandKinematics:
         """Move every cached tensor (returns self, like pytorch_kinematics' Chain.to)."""
         self.dtype = dtype or self.dtype
         self.device = torch.device(device) if device is not None else self.device
-        self.chain = self.chain.to(dtype=self.dtype, device=self.device)
+        if self.chain is not None:
+            self.chain = self.chain.to(dtype=self.dtype, device=self.device)
         self._frames = self._frames.to(self.device)
         return self
 
@@ -67,7 +72,10 @@ class HandKinematics:
         (B, L, 4, 4) homogeneous transforms, L = len(link_names), differentiable in q.
         """
         q = self._as_batch(q)
-        local = self.chain.forward_kinematics_tensor(q[:, 9:])[self._frames].transpose(0, 1)  # (B, L, 4, 4)
+        if self.chain is None:
+            local = torch.eye(4, dtype=self.dtype, device=self.device).expand(q.shape[0], 1, 4, 4)
+        else:
+            local = self.chain.forward_kinematics_tensor(q[:, 9:])[self._frames].transpose(0, 1)  # (B, L, 4, 4)
         rotation = matrix_from_rot6d(q[:, 3:9])
         out_rotation = rotation[:, None] @ local[..., :3, :3]
         out_translation = (rotation[:, None] @ local[..., :3, 3:4]).squeeze(-1) + q[:, None, :3]

@@ -1,0 +1,26 @@
+# Everything a fresh machine needs: `make test` and `make demo` create the virtual environment themselves.
+# System package needed by open3d: libusb-1.0-0 (Debian/Ubuntu: apt-get install libusb-1.0-0).
+PYTHON ?= python3.11
+VENV ?= .venv
+BIN := $(VENV)/bin
+WORKERS ?= 2
+
+.PHONY: install test demo clean
+
+$(VENV)/.installed: pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	@$(BIN)/python -c "import open3d" 2>/dev/null || echo "warning: open3d cannot be imported; install the system package libusb-1.0-0"
+	touch $@
+
+install: $(VENV)/.installed
+
+test: install
+	$(BIN)/python -m pytest -n $(WORKERS) -q
+
+demo: install
+	$(BIN)/gmpp demo --out demo-out
+
+clean:
+	rm -rf $(VENV) demo-out .pytest_cache

@@ -1,0 +1,23 @@
+"""`gmpp`: the GeoMatch++ toolkit command line. Each command group lives in its own module."""
+
+from __future__ import annotations
+
+import typer
+
+from cli import assets
+
+app = typer.Typer(
+    help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(assets.app, name="assets")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()
