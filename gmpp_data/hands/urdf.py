@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 import math
-import re
 from pathlib import Path
 
 import defusedxml
@@ -159,23 +158,11 @@ def subtree(robot: yourdfpy.Robot, link: str, source: str = "<urdf>") -> yourdfp
     )
 
 
-NUMERIC_ATTRIBUTES = (
-    "xyz", "rpy", "scale", "size", "radius", "length", "lower", "upper", "effort", "velocity", "value",
-    "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "damping", "friction", "multiplier", "offset", "rgba",
-)
-_NUMERIC_ATTRIBUTE = re.compile(r'\b(' + "|".join(NUMERIC_ATTRIBUTES) + r')="([^"]*)"')
-
-
-def _positional(match: re.Match) -> str:
-    """Rewrite numbers like -8.8281e-17 in fixed-point: pybullet's URDF parser misreads scientific notation
-    (Barrett's j22 rpy then turns its last link by ~0.3 rad)."""
-    numbers = " ".join(np.format_float_positional(float(token) + 0.0, trim="0") for token in match.group(2).split())
-    return f'{match.group(1)}="{numbers}"'
-
-
 def urdf_text(robot: yourdfpy.Robot) -> str:
-    """Serialise a Robot back to URDF text (what pytorch_kinematics and pybullet read), numbers in fixed-point."""
+    """Serialise a Robot back to URDF text (what pytorch_kinematics and pybullet read).
+
+    Pretty-printed on purpose: pybullet's URDF parser misreads very long lines (yourdfpy writes one line; the
+    8.7 kB one-line Barrett file turned finger 2's last link by centimetres, the Robotiq file failed to load).
+    """
     element = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False).write_xml()
-    # pretty-printed: pybullet's parser fails on some long single-line files (robotiq's last visual)
-    text = etree.tostring(element, xml_declaration=True, pretty_print=True, encoding="utf-8").decode("utf-8")
-    return _NUMERIC_ATTRIBUTE.sub(_positional, text)
+    return etree.tostring(element, xml_declaration=True, pretty_print=True, encoding="utf-8").decode("utf-8")
