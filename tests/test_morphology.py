@@ -81,6 +81,13 @@ def test_tiny_hand_adjacency_mask_and_padding(tiny):
     assert np.all(graph.node_features[6:] == 0)
 
 
+def test_keypoint_nodes_are_their_links(assets):
+    shadow = load_hand("shadowhand", assets)
+    graph = morphology_graph(shadow)
+    assert [graph.link_names[i] for i in shadow.keypoint_link_index] == [k.link for k in shadow.keypoints]
+    assert graph.node_mask[shadow.keypoint_link_index].all()
+
+
 def test_feature_sets_select_the_documented_columns(tiny):
     graph = morphology_graph(tiny)
     assert graph.features("full").shape == (S_M, 9)

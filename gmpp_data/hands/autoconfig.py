@@ -8,7 +8,8 @@ The rule is deterministic and uses only the URDF, so `gmpp assets check FILE.urd
 2. **Fingers**: each branch below the palm that contains a movable joint. A finger's chain follows, from its
    first link, the child with the most descendants; its links with geometry are its phalanges, the last one the
    distal link.
-3. **Thumb**: with three or more fingers, the finger whose rest-pose tip is farthest from the mean of the
+3. **Thumb**: the finger that contains the configuration's `thumb_link` when one is set (procedural grippers
+   set it); else, with three or more fingers, the finger whose rest-pose tip is farthest from the mean of the
    other tips (the opposable one); otherwise the first finger in URDF order.
 4. **Points**: a fingertip is the mean of the distal link's surface points that lie within 5 mm of the
    largest distance from the link origin (its joint), snapped to the surface; the palm point is the palm
@@ -42,8 +43,8 @@ def automatic_keypoints(hand: Hand, count: int = 6, seed: int = 0) -> tuple[Keyp
     transforms = dict(zip(hand.link_names, hand.link_transforms(hand.rest_q())[0]))
     children = _children(hand)
     palm, fingers = _palm_and_fingers(hand, children, meshes)
+    fingers = [root for root in fingers if any(link in meshes for link in _main_chain(root, children))]
     chains = [[link for link in _main_chain(root, children) if link in meshes] for root in fingers]
-    chains = [chain for chain in chains if chain]
     samples = {link: trimesh.sample.sample_surface(mesh, 2000, seed=seed)[0] for link, mesh in meshes.items()}
 
     def to_hand(link, point):
@@ -51,7 +52,13 @@ def automatic_keypoints(hand: Hand, count: int = 6, seed: int = 0) -> tuple[Keyp
 
     tips = [_tip_point(meshes[chain[-1]], samples[chain[-1]]) for chain in chains]
     tips_hand = np.array([to_hand(chain[-1], tip) for chain, tip in zip(chains, tips)]).reshape(-1, 3)
-    if len(chains) >= 3:
+    thumb_link = hand.config.thumb_link
+    if thumb_link is not None:
+        owners = [i for i, root in enumerate(fingers) if thumb_link in _subtree(root, children)]
+        if not owners:
+            raise GmppError(f"hand '{hand.name}': thumb_link '{thumb_link}' is not on any finger below the palm '{palm}'")
+        thumb = owners[0]
+    elif len(chains) >= 3:
         spread = [np.linalg.norm(tips_hand[i] - np.delete(tips_hand, i, axis=0).mean(axis=0)) for i in range(len(chains))]
         thumb = int(np.argmax(spread))
     else:

@@ -128,6 +128,9 @@ def _load_hand(name_or_path: str, assets: Path | None, config: HandConfig | None
     from gmpp_data.hands.autoconfig import automatic_keypoints
 
     source = find_hand(name_or_path, assets)
+    if config is None and source.kind == "procedural":
+        # finger 0 of a procedural gripper is its thumb (or, without one, the finger facing the others)
+        config = HandConfig(name=source.name, thumb_link="finger0_link0", source=f"procedural:{source.name}")
     if config is None:
         config = (builtin_config(source.name) if source.kind != "file" else None) or HandConfig(name=source.name, source="automatic")
     hand = Hand(read_urdf(source.urdf), config, source.urdf, source.mesh_dir)

@@ -9,6 +9,7 @@ but `name` optional; unknown keys are an error, so typos do not pass silently):
     rest_pose: mid               # canonical rest pose rule: mid (paper) or quarter (GeoMatch code: lower + 25 %)
     mesh_frame_fix_rpy: [1.5707963267948966, 0, 0]  # applied to every visual/collision mesh after its scale
     exclude_links: [forearm]     # links left out of the gripper point cloud (they stay in the morphology graph)
+    thumb_link: thproximal       # only for automatic keypoints: a link on the finger that plays the thumb
     drive_effort: 0.7            # number for every joint, or {joint: value}; overrides URDF effort (Allegro's is 0)
     drive_velocity: 6.0          # same form, overrides URDF velocity
     keypoints:                   # ordered with intent: keypoint 0 seeds grasp generation
@@ -29,8 +30,8 @@ from gmpp_data.errors import ConfigError
 
 REST_POSE_RULES = ("mid", "quarter")
 CONFIG_KEYS = {
-    "name", "root_link", "rest_pose", "mesh_frame_fix_rpy", "exclude_links", "drive_effort", "drive_velocity",
-    "keypoints", "notes",
+    "name", "root_link", "rest_pose", "mesh_frame_fix_rpy", "exclude_links", "thumb_link", "drive_effort",
+    "drive_velocity", "keypoints", "notes",
 }
 
 
@@ -53,6 +54,7 @@ class HandConfig:
         rest_pose: default canonical rest-pose rule, "mid" or "quarter".
         mesh_frame_fix_rpy: rotation (URDF rpy) applied to every mesh after scaling, before its origin.
         exclude_links: links whose surface is not sampled into the gripper point cloud.
+        thumb_link: for automatic keypoints only, a link of the finger that plays the thumb (keypoint 0).
         drive_effort / drive_velocity: None (use the URDF), one number for all joints, or {joint: value}.
         keypoints: ordered keypoints; None means "derive automatically".
         source: where this configuration came from (a file path, "builtin:<name>" or "automatic").
@@ -64,6 +66,7 @@ class HandConfig:
     rest_pose: str = "mid"
     mesh_frame_fix_rpy: tuple[float, float, float] | None = None
     exclude_links: tuple[str, ...] = ()
+    thumb_link: str | None = None
     drive_effort: float | dict[str, float] | None = None
     drive_velocity: float | dict[str, float] | None = None
     keypoints: tuple[Keypoint, ...] | None = None
@@ -113,6 +116,8 @@ class HandConfig:
             out["mesh_frame_fix_rpy"] = list(self.mesh_frame_fix_rpy)
         if self.exclude_links:
             out["exclude_links"] = list(self.exclude_links)
+        if self.thumb_link:
+            out["thumb_link"] = self.thumb_link
         for key in ("drive_effort", "drive_velocity"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
@@ -172,6 +177,7 @@ def config_from_dict(data: dict, source: str) -> HandConfig:
         rest_pose=data.get("rest_pose", "mid"),
         mesh_frame_fix_rpy=tuple(fix) if isinstance(fix, (list, tuple)) else fix,
         exclude_links=tuple(str(l) for l in exclude),
+        thumb_link=data.get("thumb_link"),
         drive_effort=data.get("drive_effort"),
         drive_velocity=data.get("drive_velocity"),
         keypoints=keypoints,

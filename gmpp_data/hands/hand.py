@@ -107,6 +107,11 @@ class Hand:
             raise GmppError(f"hand '{self.name}' has no keypoints configured")
         return self.config.keypoints
 
+    @property
+    def keypoint_link_index(self) -> np.ndarray:
+        """(N,) int64 link index of each keypoint; also its morphology node index (nodes are links in this order)."""
+        return np.array([self.link_index(k.link) for k in self.keypoints], dtype=np.int64)
+
     def link_index(self, link: str) -> int:
         return self.link_names.index(link)
 
@@ -116,6 +121,8 @@ class Hand:
         for link in self.config.exclude_links:
             if link not in known:
                 raise ConfigError(f"{where}: exclude_links names unknown link '{link}'")
+        if self.config.thumb_link is not None and self.config.thumb_link not in known:
+            raise ConfigError(f"{where}: thumb_link names unknown link '{self.config.thumb_link}'")
         for keypoint in self.config.keypoints or ():
             if keypoint.link not in known:
                 raise ConfigError(f"{where}: keypoint '{keypoint.name}' is on unknown link '{keypoint.link}'")
@@ -164,8 +171,7 @@ class Hand:
 
     def keypoint_positions(self, q) -> np.ndarray:
         """(B, N, 3) object-frame keypoints for q (B, 9 + DoF)."""
-        index = [self.link_index(k.link) for k in self.keypoints]
-        transforms = self.link_transforms(np.atleast_2d(q))[:, index]  # (B, N, 4, 4)
+        transforms = self.link_transforms(np.atleast_2d(q))[:, self.keypoint_link_index]  # (B, N, 4, 4)
         local = np.array([k.xyz for k in self.keypoints], dtype=np.float64)
         return np.einsum("bnij,nj->bni", transforms[..., :3, :3], local) + transforms[..., :3, 3]
 
