@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets
+from cli import assets, demo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -13,6 +13,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.add_typer(assets.app, name="assets")
+app.command("demo")(demo.demo)
 
 
 def main() -> None:
