@@ -1,9 +1,11 @@
-"""Where gmpp keeps derived files (convex decompositions, generated URDFs): one overridable cache folder."""
+"""Where gmpp keeps derived files (one overridable cache folder), and writing files atomically."""
 
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
+from typing import BinaryIO, Callable
 
 
 def cache_dir(*parts: str) -> Path:
@@ -19,3 +21,23 @@ def cache_dir(*parts: str) -> Path:
     path = base.joinpath(*parts)
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], None], skip_unchanged: bool = False) -> None:
+    """Replace `path` with `data` (bytes, or a function writing to a binary handle) so that readers, and other
+    processes writing the same file, only ever see the old or the complete new file: a temp file in the same
+    folder, then os.replace. With `skip_unchanged`, identical bytes leave the file untouched."""
+    path = Path(path)
+    if skip_unchanged and isinstance(data, bytes) and path.is_file() and path.read_bytes() == data:
+        return
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            if isinstance(data, bytes):
+                handle.write(data)
+            else:
+                data(handle)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

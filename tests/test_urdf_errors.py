@@ -11,7 +11,7 @@ from conftest import FIXTURES
 from gmpp_data.errors import AssetError, ConfigError, URDFError
 from gmpp_data.hands import load_hand
 from gmpp_data.hands.meshes import resolve_mesh_path
-from gmpp_data.hands.urdf import parse_urdf, read_urdf
+from gmpp_data.hands.urdf import parse_urdf
 
 TWO_LINKS = """<robot name="r"><link name="a"/><link name="b"/>
 <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>

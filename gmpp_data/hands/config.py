@@ -19,7 +19,7 @@ but `name` optional; unknown keys are an error, so typos do not pass silently):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 

@@ -12,9 +12,7 @@ import importlib.metadata
 import inspect
 import json
 import math
-import os
 import re
-import tempfile
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -25,7 +23,7 @@ import trimesh
 
 from gmpp_data.errors import AssetError, GmppError
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
-from gmpp_data.paths import cache_dir
+from gmpp_data.paths import atomic_write, cache_dir
 
 CACHE_FORMAT = 1
 DEFAULT_DENSITY = 500.0
@@ -150,19 +148,7 @@ def _write_parts(path: Path, parts: list[tuple[np.ndarray, np.ndarray]]) -> None
         "vertex_offsets": np.cumsum([0] + [len(v) for v, _ in parts]).astype(np.int64),
         "face_offsets": np.cumsum([0] + [len(f) for _, f in parts]).astype(np.int64),
     }
-    _atomic_write(path, lambda handle: np.savez(handle, **arrays))
-
-
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            write(handle)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, lambda handle: np.savez(handle, **arrays))
 
 
 def write_decomposed_urdf(
@@ -218,9 +204,9 @@ def write_decomposed_urdf(
     for stale in out_dir.glob(f"{stem}_collision_*.obj"):
         if stale.name not in collisions:
             stale.unlink()
-    _atomic_write(out_dir / visual, lambda h: h.write(_obj_bytes(mesh)))
+    atomic_write(out_dir / visual, lambda h: h.write(_obj_bytes(mesh)))
     for filename, piece in zip(collisions, pieces):
-        _atomic_write(out_dir / filename, lambda h, p=piece: h.write(_obj_bytes(p)))
+        atomic_write(out_dir / filename, lambda h, p=piece: h.write(_obj_bytes(p)))
 
     f = _num
     source = "mesh" if solid is mesh else "convex hull"
@@ -250,7 +236,7 @@ def write_decomposed_urdf(
         ]
     lines += ["  </link>", "</robot>", ""]
     urdf = out_dir / f"{stem}.urdf"
-    _atomic_write(urdf, lambda h: h.write("\n".join(lines).encode()))
+    atomic_write(urdf, lambda h: h.write("\n".join(lines).encode()))
     return urdf
 
 

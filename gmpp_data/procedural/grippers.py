@@ -44,9 +44,7 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 
@@ -54,17 +52,7 @@ import numpy as np
 import trimesh
 
 from gmpp_data.errors import AssetError, ConfigError
-from gmpp_data.paths import cache_dir
-
-__all__ = [
-    "GEOMETRIES",
-    "MAX_LINKS",
-    "PROCEDURAL_GRIPPERS",
-    "GripperSpec",
-    "procedural_gripper_urdf",
-    "sample_gripper_spec",
-    "write_gripper",
-]
+from gmpp_data.paths import atomic_write, cache_dir
 
 GEOMETRIES = ("primitive", "mesh")
 MAX_LINKS = 26  # gmpp pads morphology graphs to 32 nodes
@@ -554,9 +542,9 @@ def write_gripper(spec: GripperSpec, out_dir: Path, name: str) -> Path:
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
     for link, rel in mesh_files.items():
-        _write_atomic(out_dir / rel, solids[link].mesh.export(file_type="stl"))
+        atomic_write(out_dir / rel, solids[link].mesh.export(file_type="stl"), skip_unchanged=True)
     urdf_path = out_dir / f"{name}.urdf"
-    _write_atomic(urdf_path, _urdf_text(spec, name, solids, mesh_files).encode("utf-8"))
+    atomic_write(urdf_path, _urdf_text(spec, name, solids, mesh_files).encode("utf-8"), skip_unchanged=True)
     return urdf_path
 
 
@@ -578,20 +566,6 @@ def procedural_gripper_urdf(name_or_seed: str | int, out_dir: Path | None = None
         known = ", ".join(sorted(PROCEDURAL_GRIPPERS)) + ", proc_seed<N>"
         raise AssetError(f"unknown procedural gripper {name!r}; known: {known}")
     return write_gripper(spec, Path(out_dir) if out_dir is not None else cache_dir("procedural", name), name)
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Replace `path` by `data` atomically (temp file in the same folder + os.replace); skip if unchanged."""
-    if path.is_file() and path.read_bytes() == data:
-        return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _num(x: float) -> str:
