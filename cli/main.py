@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets, demo
+from cli import assets, dataset, demo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -14,6 +14,9 @@ app = typer.Typer(
 )
 app.add_typer(assets.app, name="assets")
 app.command("demo")(demo.demo)
+app.command("preprocess")(dataset.preprocess)
+app.command("info")(dataset.info)
+app.command("validate")(dataset.validate)
 
 
 def main() -> None:

@@ -35,6 +35,7 @@ class GraspSet:
 
     q : list of (9 + DoF_h,) float64 arrays (hands differ in DoF)
     object_names, hand_names : per-record names
+    record_index : position of each record in the file's metadata list
     contact_maps : (G, S_O) float32 soft contact maps when the file is a contact-map dataset, else None
     info : the file's `info` entry (plain data)
     source : the path it was read from
@@ -43,6 +44,7 @@ class GraspSet:
     q: list[np.ndarray]
     object_names: list[str]
     hand_names: list[str]
+    record_index: list[int] = field(default_factory=list)
     contact_maps: np.ndarray | None = None
     info: dict = field(default_factory=dict)
     source: str = ""
@@ -73,7 +75,9 @@ def load_pt(path: Path):
         raise GmppError(f"{path}: not a readable torch file, truncated or corrupt ({message[:160]})") from None
 
 
-def read_multidex(path: Path, q_dims: Mapping[str, int] | None = None, objects: Iterable[str] | None = None) -> GraspSet:
+def read_multidex(
+    path: Path, q_dims: Mapping[str, int] | None = None, objects: Iterable[str] | None = None, hands: Iterable[str] | None = None
+) -> GraspSet:
     """Read a MultiDex ``.pt`` (or a contact-map dataset) and validate every record.
 
     Parameters
@@ -81,6 +85,7 @@ def read_multidex(path: Path, q_dims: Mapping[str, int] | None = None, objects: 
     path : the file
     q_dims : hand name -> expected q length (9 + DoF); records of other hands are an error. None: no hand check.
     objects : known object names; records naming others are an error. None: no object check.
+    hands : keep only records of these hands (others are skipped unchecked). None: keep all.
     """
     data = load_pt(path)
     if not isinstance(data, dict) or "metadata" not in data:
@@ -88,9 +93,12 @@ def read_multidex(path: Path, q_dims: Mapping[str, int] | None = None, objects: 
     metadata = data["metadata"]
     if not isinstance(metadata, (list, tuple)):
         raise GmppError(f"{path}: 'metadata' must be a list of records, got {type(metadata).__name__}")
-    q, object_names, hand_names, maps, problems = [], [], [], [], []
+    q, object_names, hand_names, record_index, maps, problems = [], [], [], [], [], []
     known_objects = None if objects is None else set(objects)
+    kept_hands = None if hands is None else set(hands)
     for index, record in enumerate(metadata):
+        if kept_hands is not None and isinstance(record, (tuple, list)) and record and record[-1] not in kept_hands:
+            continue
         problem = _check_record(record, q_dims, known_objects)
         if problem:
             problems.append(f"record {index}: {problem}")
@@ -99,6 +107,7 @@ def read_multidex(path: Path, q_dims: Mapping[str, int] | None = None, objects: 
         q.append(values)
         object_names.append(record[-2])
         hand_names.append(record[-1])
+        record_index.append(index)
         if len(record) == 4:
             maps.append(_as_array(record[0]).reshape(-1).astype(np.float32))
     if problems:
@@ -111,7 +120,7 @@ def read_multidex(path: Path, q_dims: Mapping[str, int] | None = None, objects: 
             raise GmppError(f"{path}: contact maps have different lengths")
         contact_maps = np.stack(maps)
     info = data.get("info", {})
-    return GraspSet(q, object_names, hand_names, contact_maps, info if isinstance(info, dict) else {"info": info}, str(path))
+    return GraspSet(q, object_names, hand_names, record_index, contact_maps, info if isinstance(info, dict) else {"info": info}, str(path))
 
 
 def _as_array(value) -> np.ndarray:
