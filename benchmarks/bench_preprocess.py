@@ -82,14 +82,22 @@ def per_grasp_rates(hand, assets, count: int) -> dict:
     return rates
 
 
-def preprocess_rate(source: Path, assets, workers: int, out: Path) -> float:
-    marks = {}
+def preprocess_rate(source: Path, assets, workers: int, out: Path) -> tuple[float, float]:
+    """(grasps/s from the start of the grasp phase, steady-state grasps/s after the first chunk: without the
+    workers' start-up)."""
+    marks = {"chunks": []}
 
     def on_start(total, done):
         marks["start"], marks["total"] = time.perf_counter(), total
 
-    preprocess(source, out, assets, workers=workers, overwrite=True, on_start=on_start)
-    return marks["total"] / (time.perf_counter() - marks["start"])
+    def on_chunk(rows):
+        marks["chunks"].append((time.perf_counter(), rows))
+
+    preprocess(source, out, assets, workers=workers, overwrite=True, on_start=on_start, on_chunk=on_chunk)
+    end = marks["chunks"][-1][0]
+    first_time, first_rows = marks["chunks"][0]
+    steady = (marks["total"] - first_rows) / max(end - first_time, 1e-9)
+    return marks["total"] / (end - marks["start"]), steady
 
 
 def peak_rss(source: Path, assets, out: Path) -> float:
@@ -120,10 +128,11 @@ def main() -> None:
             print(f"  GeoMatch labels   batched {rates['labels_batched']:8.0f} grasps/s  per-grasp loop {rates['labels_loop']:7.0f}  ratio {rates['labels_batched'] / rates['labels_loop']:5.1f} x")
             print(f"  labels+soft+pen.  batched {rates['full_batched']:8.0f} grasps/s  per-grasp loop {rates['full_loop']:7.0f}  ratio {rates['full_batched'] / rates['full_loop']:5.1f} x")
             source = tmp / f"src_{name}"
-            make_grasps(hand, args.assets, args.grasps * 2, source)
-            one = preprocess_rate(source, args.assets, 1, tmp / "one.h5")
-            two = preprocess_rate(source, args.assets, 2, tmp / "two.h5")
-            print(f"  preprocess        1 worker {one:7.0f} grasps/s   2 workers {two:7.0f} grasps/s   speed-up {two / one:4.2f} x")
+            make_grasps(hand, args.assets, args.grasps * 8, source)
+            one, one_steady = preprocess_rate(source, args.assets, 1, tmp / "one.h5")
+            two, two_steady = preprocess_rate(source, args.assets, 2, tmp / "two.h5")
+            print(f"  preprocess, {args.grasps * 8} grasps: 1 worker {one:6.0f} grasps/s, 2 workers {two:6.0f} grasps/s (with start-up), speed-up {two / one:4.2f} x")
+            print(f"  steady state       : 1 worker {one_steady:6.0f} grasps/s, 2 workers {two_steady:6.0f} grasps/s, speed-up {two_steady / one_steady:4.2f} x")
         if args.rss:
             hand = load_hand("allegro", args.assets)
             for count in (2000, 20000):

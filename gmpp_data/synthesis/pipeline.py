@@ -1,0 +1,146 @@
+"""`gmpp synthesize`: MultiDex-format grasps for any URDF hand, per object, resumable.
+
+For each object, batches of `config.restarts` grasps are annealed (optimizer.py) until `per_object` grasps are
+kept or `max_batches` batches were tried. A grasp is kept when its contacts touch the surface, the hand does not
+penetrate the object or itself, and (with a protocol) it passes the physics test. Each object's kept grasps are
+written to `<out>/<hand>/parts/<object>.npz` as soon as the object is done, so an interrupted run resumes at the
+next object; the MultiDex file `<out>/<hand>/<hand>.pt` is assembled from the parts at the end.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from gmpp_data.errors import GmppError
+from gmpp_data.hands import load_hand
+from gmpp_data.multidex import write_multidex
+from gmpp_data.objects import load_object
+from gmpp_data.objects.sdf import object_sdf
+from gmpp_data.paths import atomic_write
+from gmpp_data.synthesis.energy import hand_geometry
+from gmpp_data.synthesis.optimizer import SynthesisConfig, optimise
+
+
+@dataclass(frozen=True)
+class KeepRule:
+    """Geometric acceptance before physics: every contact within `contact_distance` of the surface, no hand
+    point deeper than `penetration` inside the object, self-penetration energy below `self_penetration`."""
+
+    contact_distance: float = 0.005
+    penetration: float = 0.002
+    self_penetration: float = 1e-3
+
+
+@dataclass
+class ObjectResult:
+    object: str
+    q: np.ndarray  # (kept, Q)
+    tried: int
+    passed_geometry: int
+    seconds: float
+
+
+PhysicsFilter = Callable[[str, np.ndarray, int], np.ndarray]
+"""(object name, q (K, Q), seed) -> (K,) bool: which grasps pass the physics test."""
+
+
+def synthesize_object(
+    hand, object_name: str, assets: Path | None, per_object: int, config: SynthesisConfig, rule: KeepRule,
+    physics: PhysicsFilter | None = None, max_batches: int = 8, contacts_file: Path | None = None, on_batch=None,
+) -> ObjectResult:
+    """Anneal batches for one object until `per_object` grasps are kept (or `max_batches` are spent)."""
+    start = time.perf_counter()
+    asset = load_object(object_name, assets)
+    sdf = object_sdf(asset)
+    geometry = hand_geometry(hand, contacts_file=contacts_file, seed=config.seed)
+    kept, tried, passed = [], 0, 0
+    for batch in range(max_batches):
+        seed = _batch_seed(config.seed, object_name, batch)
+        result = optimise(geometry, sdf, asset.mesh, config, seed=seed)
+        tried += len(result.q)
+        e = result.energies
+        good = (e["contact_distance"] <= rule.contact_distance) & (e["depth"] <= rule.penetration) & (e["spen"] <= rule.self_penetration) & (e["joints"] <= 1e-6)
+        candidates = result.q[good]
+        passed += len(candidates)
+        if physics is not None and len(candidates):
+            candidates = candidates[physics(object_name, candidates, seed)]
+        kept.append(candidates)
+        if on_batch:
+            on_batch(object_name, batch, sum(len(k) for k in kept))
+        if sum(len(k) for k in kept) >= per_object:
+            break
+    q = np.concatenate(kept)[:per_object] if kept else np.zeros((0, hand.q_dim))
+    return ObjectResult(object_name, q, tried, passed, time.perf_counter() - start)
+
+
+def _batch_seed(seed: int, object_name: str, batch: int) -> int:
+    digest = hashlib.sha256(f"{seed}/{object_name}/{batch}".encode()).digest()
+    return int.from_bytes(digest[:4], "little")
+
+
+def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int) -> str:
+    payload = json.dumps([hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches], sort_keys=True, default=str)
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def synthesize(
+    hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
+    config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), physics: PhysicsFilter | None = None,
+    protocol: str | None = None, max_batches: int = 8, contacts_file: Path | None = None,
+    on_object: Callable[[ObjectResult, bool], None] | None = None,
+) -> dict:
+    """Synthesise grasps of `hand_name` on every object and write `<out>/<hand>/<hand>.pt`. Returns a summary."""
+    torch.set_num_threads(1)
+    hand = load_hand(hand_name, assets)
+    for name in objects:
+        load_object(name, assets)  # unknown objects fail before any work
+    folder = Path(out) / hand.name
+    parts = folder / "parts"
+    parts.mkdir(parents=True, exist_ok=True)
+    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches)
+    results = []
+    for name in objects:
+        part = parts / f"{name.replace('/', '_')}.npz"
+        cached = _read_part(part, key)
+        if cached is not None:
+            results.append(cached)
+            if on_object:
+                on_object(cached, True)
+            continue
+        result = synthesize_object(hand, name, assets, per_object, config, rule, physics, max_batches, contacts_file)
+        atomic_write(part, lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
+        results.append(result)
+        if on_object:
+            on_object(result, False)
+    q = np.concatenate([r.q for r in results]) if results else np.zeros((0, hand.q_dim))
+    names = [r.object for r in results for _ in range(len(r.q))]
+    path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names))
+    tried = sum(r.tried for r in results)
+    kept = len(q)
+    seconds = sum(r.seconds for r in results)
+    return {
+        "hand": hand.name, "out": str(path), "objects": {r.object: len(r.q) for r in results}, "tried": tried,
+        "passed_geometry": sum(r.passed_geometry for r in results), "kept": kept, "yield": kept / tried if tried else 0.0,
+        "seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
+        "joint_diversity": float(np.std(q[:, 9:], axis=0, ddof=1).mean()) if kept > 1 else 0.0,
+    }
+
+
+def _read_part(path: Path, key: str) -> ObjectResult | None:
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["key"]) != key:
+                return None
+            return ObjectResult(str(data["object"]), data["q"], int(data["tried"]), int(data["passed"]), float(data["seconds"]))
+    except (OSError, KeyError, ValueError):
+        return None
