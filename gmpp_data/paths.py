@@ -1,7 +1,8 @@
-"""Where gmpp keeps derived files (one overridable cache folder), and writing files atomically."""
+"""Files: where gmpp keeps derived files (one overridable cache folder), atomic writes, content hashes."""
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -41,3 +42,12 @@ def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], None], skip_unch
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def sha256_file(path: Path) -> str:
+    """Hex sha256 of a file's bytes, read in 1 MiB blocks (provenance and cache keys)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

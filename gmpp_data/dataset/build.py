@@ -32,6 +32,7 @@ from gmpp_data.hands.kinematics import HandKinematics
 from gmpp_data.morphology import FEATURE_NAMES, S_M, morphology_graph
 from gmpp_data.multidex import load_pt, read_multidex
 from gmpp_data.objects import list_objects, load_object, object_point_cloud
+from gmpp_data.paths import sha256_file
 
 STRING = h5py.string_dtype()
 
@@ -102,14 +103,6 @@ def find_grasp_files(multidex: Path, hands: Iterable[str] | None = None) -> list
     if not files:
         raise GmppError(f"{multidex}: no MultiDex files (<hand>/<hand>.pt){' for ' + ', '.join(sorted(wanted)) if wanted else ''}")
     return files
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 @dataclass
