@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets, dataset, demo
+from cli import assets, dataset, demo, simulate
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -17,6 +17,7 @@ app.command("demo")(demo.demo)
 app.command("preprocess")(dataset.preprocess)
 app.command("info")(dataset.info)
 app.command("validate")(dataset.validate)
+app.command("simulate")(simulate.simulate)
 
 
 def main() -> None:

@@ -1,0 +1,106 @@
+"""Physics evaluation without IsaacGym: GenDexGrasp's and DRO-Grasp's grasp success tests, ported to pybullet.
+
+    from gmpp_data.simulation import evaluate_grasp_file, load_protocol, write_results
+    results, _ = evaluate_grasp_file("grasps.pt", assets, load_protocol("gendexgrasp"), seed=0, workers=4)
+    write_results("results.json", results)
+    results["success_rate"]["per_hand"]
+
+Modules, in the order a grasp meets them:
+- protocols: the versioned presets (``gendexgrasp``, ``dro``) and user protocol files, validated;
+- scene: generated hand and object URDFs (cached by content hash) and the pybullet scene;
+- controller: closing targets (GenDexGrasp's one Adam step along the hand normals, DRO-Grasp's outer/inner);
+- runner: one grasp's test, and many over worker processes;
+- metrics: success rates, diversity, start-pose penetration;
+- results: the results JSON and the trajectory HDF5;
+- evaluate: a MultiDex file end to end.
+How the port follows the IsaacGym tests, and where and why it deviates: docs/simulation.md.
+"""
+
+from gmpp_data.simulation.controller import (
+    ClosingPlan,
+    closing_plan,
+    dro_outer_inner,
+    gendexgrasp_delta,
+)
+from gmpp_data.simulation.evaluate import evaluate_grasp_file, read_jobs
+from gmpp_data.simulation.metrics import (
+    ObjectInterior,
+    diversity,
+    dro_diversity,
+    euler_form,
+    joint_diversity,
+    penetration_depth,
+    success_rates,
+    wrap_angle,
+)
+from gmpp_data.simulation.protocols import (
+    PRESETS,
+    Protocol,
+    list_protocols,
+    load_protocol,
+    parse_override,
+)
+from gmpp_data.simulation.results import (
+    package_versions,
+    trajectory_path,
+    write_results,
+    write_trajectories,
+)
+from gmpp_data.simulation.runner import (
+    GraspJob,
+    RunSettings,
+    Trajectory,
+    grasp_seed,
+    run_grasps,
+    simulate_grasp,
+)
+from gmpp_data.simulation.scene import (
+    ROOT_JOINTS,
+    HandFiles,
+    ObjectFiles,
+    Scene,
+    build_hand_urdf,
+    build_object_urdf,
+    euler_xyz,
+    root_pose,
+)
+
+__all__ = [
+    "PRESETS",
+    "ROOT_JOINTS",
+    "ClosingPlan",
+    "GraspJob",
+    "HandFiles",
+    "ObjectFiles",
+    "ObjectInterior",
+    "Protocol",
+    "RunSettings",
+    "Scene",
+    "Trajectory",
+    "build_hand_urdf",
+    "build_object_urdf",
+    "closing_plan",
+    "diversity",
+    "dro_diversity",
+    "dro_outer_inner",
+    "euler_form",
+    "euler_xyz",
+    "evaluate_grasp_file",
+    "gendexgrasp_delta",
+    "grasp_seed",
+    "joint_diversity",
+    "list_protocols",
+    "load_protocol",
+    "package_versions",
+    "parse_override",
+    "penetration_depth",
+    "read_jobs",
+    "root_pose",
+    "run_grasps",
+    "simulate_grasp",
+    "success_rates",
+    "trajectory_path",
+    "wrap_angle",
+    "write_results",
+    "write_trajectories",
+]

@@ -1,0 +1,461 @@
+"""Evaluation protocols: every number of a simulated grasp test, as a validated, versioned YAML file.
+
+Two presets ship in ``gmpp_data/simulation/protocols/``: ``gendexgrasp`` (GenDexGrasp's IsaacGym force test)
+and ``dro`` (DRO-Grasp's). Their sources and every deviation are documented in docs/simulation.md. A user's
+protocol is a YAML file with the same sections; ``extends: gendexgrasp`` starts from a preset and overrides only
+what it names. Unknown sections or keys, wrong types and out-of-range values are one-line `ConfigError`s naming
+the file and the key, so a typo never passes silently.
+
+Times are written in seconds (the reference projects' step counts times their time steps) and converted to
+pybullet steps at ``physics.time_step`` by `Protocol.steps`, so changing the time step keeps the durations.
+
+    protocol = load_protocol("gendexgrasp", overrides={"push.duration": 0.2})
+    protocol.steps(protocol.push.duration)   # 48 steps at 1/240 s
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import types
+import typing
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from gmpp_data.errors import ConfigError
+
+PRESETS = ("gendexgrasp", "dro")
+DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+              "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
+MAX_PROTOCOL_BYTES = 256 * 1024
+
+
+def _spec(doc: str, *, choices: tuple | None = None, low: float | None = None, high: float | None = None,
+          low_open: bool = False, optional: bool = False, length: int | None = None):
+    """Field metadata used by the validator: allowed values, bounds (low exclusive when `low_open`)."""
+    return {"doc": doc, "choices": choices, "low": low, "high": high, "low_open": low_open, "optional": optional,
+            "length": length}
+
+
+def _field(doc: str, **spec):
+    """A required protocol value (every protocol file states it, or inherits it with ``extends``)."""
+    return field(metadata=_spec(doc, **spec))
+
+
+def _rule_field(default, doc: str, **spec):
+    """An optional per-hand rule value."""
+    if isinstance(default, dict):
+        return field(default_factory=dict, metadata=_spec(doc, **spec))
+    return field(default=default, metadata=_spec(doc, **spec))
+
+
+@dataclass(frozen=True)
+class Physics:
+    """The pybullet world."""
+
+    time_step: float = _field("s per pybullet step", low=1e-4, high=0.05)
+    solver_iterations: int = _field("pybullet numSolverIterations (PGS)", low=1, high=1000)
+    gravity: tuple = _field("m/s^2; both reference tests disable gravity", length=3)
+    friction_combine: str = _field("how the reference engine combines two friction coefficients: 'average' "
+                                   "(PhysX default) gives each body sqrt(mu) so that Bullet's product is mu; "
+                                   "'multiply' passes mu through", choices=("average", "multiply"))
+
+
+@dataclass(frozen=True)
+class HandSettings:
+    """How the hand is built and driven."""
+
+    root: str = _field("movable: 6 PD-driven virtual joints (x, y, z, then intrinsic X, Y, Z "
+                       "rotations) from a fixed world link, as the IsaacGym tests; fixed: the root is welded",
+                       choices=("movable", "fixed"))
+    collision: str = _field("collision geometry of every link that has a URDF <collision>, made from its "
+                            "visual mesh: coacd pieces, one convex hull, the URDF's own, or none",
+                            choices=("coacd", "hull", "urdf", "none"))
+    coacd_threshold: float = _field("CoACD concavity threshold for link meshes", low=0.0, high=1.0, low_open=True)
+    coacd_max_pieces: int = _field("cap on CoACD pieces per link, -1 for none", low=-1)
+    hull_tolerance: float = _field("m; a link whose convex hull is within this of its mesh uses the hull "
+                                   "alone (no CoACD run)", low=0.0)
+    max_hull_vertices: int = _field("vertices per convex piece after thinning (Bullet's cost grows with them)",
+                                    low=8)
+    density: float = _field("kg/m^3 of the link collision volume (mass and inertia)", low=0.0, low_open=True)
+    min_link_mass: float = _field("kg; lighter links (and links without collisions) get this mass",
+                                  low=0.0, low_open=True)
+    friction: float = _field("friction coefficient of hand shapes as the reference engine sees it", low=0.0)
+    stiffness: float = _field("reference PD stiffness (N m/rad or N/m), all DoFs", low=0.0, low_open=True)
+    damping: float = _field("reference PD damping (N m s/rad or N s/m), all DoFs", low=0.0, low_open=True)
+    max_velocity: float | None = _field("rad/s (m/s) cap of every drive; null: the URDF velocity",
+                                        low=0.0, low_open=True, optional=True)
+    default_effort: float = _field("N m (N) for joints whose URDF gives no effort", low=0.0, low_open=True)
+    root_effort: tuple = _field("N (x, y, z) and N m (X, Y, Z) caps of the virtual root drives", length=6)
+    self_collision: bool = _field("collide hand links with each other (non-adjacent pairs)")
+    clamp_to_limits: bool = _field("clamp the initial joint values into the URDF limits (the limits would "
+                                   "push them there anyway)")
+
+
+@dataclass(frozen=True)
+class ObjectSettings:
+    """How the object is built."""
+
+    collision: str = _field("coacd pieces or one convex hull", choices=("coacd", "hull"))
+    coacd_threshold: float = _field("CoACD concavity threshold for the object", low=0.0, high=1.0,
+                                    low_open=True)
+    coacd_max_pieces: int = _field("cap on CoACD pieces, -1 for none", low=-1)
+    hull_tolerance: float = _field("m; an object within this of its convex hull uses the hull alone",
+                                   low=0.0)
+    max_hull_vertices: int = _field("vertices per convex piece after thinning", low=8)
+    density: float = _field("kg/m^3; mass = density x volume of the convex pieces (as IsaacGym's "
+                            "override_com/override_inertia)", low=0.0, low_open=True)
+    friction: float = _field("friction coefficient of the object as the reference engine sees it", low=0.0)
+    linear_damping: float = _field("1/s, PhysX-style: v <- v (1 - c h) per PhysX step h", low=0.0)
+    angular_damping: float = _field("1/s, same law for the angular velocity", low=0.0)
+    damping_time_step: float = _field("s, the PhysX step h the damping law is discretised at (IsaacGym "
+                                      "dt 1/60 with its default 2 substeps)", low=0.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class HandRule:
+    """Per-hand facts a controller needs (hand quirks are data). Unknown hands use the defaults."""
+
+    points_per_link: int | None = _rule_field(None, "gendexgrasp: surface samples per link", low=1, optional=True)
+    frozen_joints: tuple = _rule_field((), "joints the closing step never moves")
+    volume_links: dict = _rule_field({}, "gendexgrasp: link -> constant normal; the link is sampled inside its volume")
+    link_direction: tuple | None = _rule_field(None, "dro: the link-frame direction l of the finger (u = axis x l)",
+                                          optional=True, length=3)
+    joint_directions: dict = _rule_field({}, "dro: joint -> l overriding link_direction for that joint")
+    style: str = _rule_field("standard", "dro: 'standard' (open toward lower) or 'robotiq' (DRO's Robotiq branch)",
+                        choices=("standard", "robotiq"))
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The closing phase: how the grasp is closed before the push test."""
+
+    kind: str = _field("gendexgrasp: one Adam step of the joints along the hand normals near the "
+                       "object; dro: start at 'outer', drive to 'inner'; hold: drive to q itself",
+                       choices=("gendexgrasp", "dro", "hold"))
+    duration: float = _field("s of closing before the push test", low=0.0)
+    # the keys below belong to one controller kind; a protocol may leave out another kind's (reference values)
+    step: float = _rule_field(0.5, "gendexgrasp: Adam learning rate, i.e. rad per moved joint", low=0.0)
+    contact_threshold: float = _rule_field(0.005, "gendexgrasp: m, hand points this close to the object push",
+                                           low=0.0, low_open=True)
+    object_points: int = _rule_field(2048, "gendexgrasp: object surface samples for the contact mask", low=1)
+    points_per_link: int = _rule_field(128, "gendexgrasp: hand surface samples per link", low=1)
+    volume_points: int = _rule_field(1024, "gendexgrasp: rejection samples inside a volume link", low=1)
+    normal_mode: str = _rule_field("gdg_bug", "gendexgrasp: 'gdg_bug' reproduces R_g (R_L n + t_L) (homogeneous "
+                                   "normal moved by the link translation); 'true' uses R_g R_L n",
+                                   choices=("gdg_bug", "true"))
+    outer_fraction: float = _rule_field(0.25, "dro: start this fraction of the way to the opening limit", low=0.0)
+    inner_fraction: float = _rule_field(0.15, "dro: target this fraction of the way to the closing limit", low=0.0)
+    hands: dict = _rule_field({}, "hand name -> HandRule")
+
+    def rule(self, hand_name: str) -> HandRule:
+        return self.hands.get(hand_name, HandRule())
+
+
+@dataclass(frozen=True)
+class Push:
+    """The disturbance: a constant force along each direction in turn, re-applied every step."""
+
+    force_rule: str = _field("per_volume: F = force_scale x mesh volume (GenDexGrasp); per_mass: "
+                             "F = force_scale x mass (DRO-Grasp)", choices=("per_volume", "per_mass"))
+    force_scale: float = _field("N/m^3 (per_volume) or m/s^2 (per_mass)", low=0.0)
+    directions: tuple = _field("order of the six pushes; no reset between")
+    duration: float = _field("s per direction", low=0.0, low_open=True)
+    force_point: str = _field("where the force acts: the object frame origin (IsaacGym rigid-body "
+                              "position) or its centre of mass", choices=("origin", "com"))
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """When a grasp succeeds."""
+
+    kind: str = _field("per_window: every push window moves the object less than threshold; "
+                       "net: the end of the last window is within threshold of the start of the first",
+                       choices=("per_window", "net"))
+    threshold: float = _field("m", low=0.0, low_open=True)
+    inclusive: bool = _field("pass at exactly threshold (<=, DRO) or not (<, GenDexGrasp)")
+    max_final_distance: float | None = _field("m; also require |end position| <= this (DRO filter mode)",
+                                              low=0.0, low_open=True, optional=True)
+
+
+@dataclass(frozen=True)
+class PenetrationSettings:
+    """The start-pose penetration check (recorded, never part of either reference's success test)."""
+
+    threshold: float = _field("m; deeper is flagged (DRO's validate_depth threshold)", low=0.0, low_open=True)
+    hand_points: int = _field("area-weighted hand surface samples", low=1)
+    reject: bool = _field("count flagged grasps as failures")
+
+
+SECTIONS = {"physics": Physics, "hand": HandSettings, "object": ObjectSettings, "controller": Controller,
+            "push": Push, "criterion": Criterion, "penetration": PenetrationSettings}
+TOP_KEYS = {"name", "version", "description", "reference", "extends", *SECTIONS}
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """One complete, validated protocol. `to_dict()` is what results files record."""
+
+    name: str
+    version: int
+    description: str
+    reference: str
+    physics: Physics
+    hand: HandSettings
+    object: ObjectSettings
+    controller: Controller
+    push: Push
+    criterion: Criterion
+    penetration: PenetrationSettings
+    source: str = ""
+
+    def steps(self, seconds: float) -> int:
+        """A duration in pybullet steps at `physics.time_step` (nearest whole step; 0 stays 0)."""
+        return round(float(seconds) / self.physics.time_step)
+
+    def to_dict(self) -> dict:
+        """Every parameter, as plain JSON-friendly data (tuples become lists)."""
+        data = {"name": self.name, "version": self.version, "description": self.description,
+                "reference": self.reference}
+        for section in SECTIONS:
+            data[section] = _plain(asdict(getattr(self, section)))
+        return data
+
+    def derived(self) -> dict:
+        """The numbers the scene actually uses, derived from the parameters (recorded next to them)."""
+        hand, obj, dt = self.hand, self.object, self.physics.time_step
+        per_body = (lambda mu: math.sqrt(mu)) if self.physics.friction_combine == "average" else (lambda mu: mu)
+        return {
+            "closing_steps": self.steps(self.controller.duration),
+            "push_steps_per_direction": self.steps(self.push.duration),
+            "drive_rate_per_second": hand.stiffness / hand.damping,
+            "bullet_position_gain": dt * hand.stiffness / hand.damping,
+            "bullet_friction": {"hand": per_body(hand.friction), "object": per_body(obj.friction)},
+            "velocity_factor_per_step": {
+                "linear": damping_factor(obj.linear_damping, obj.damping_time_step, dt),
+                "angular": damping_factor(obj.angular_damping, obj.damping_time_step, dt),
+            },
+        }
+
+    @property
+    def sha256(self) -> str:
+        """Hash of every parameter (not of the file's formatting)."""
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()
+
+
+def damping_factor(rate: float, reference_step: float, dt: float) -> float:
+    """Velocity scale per pybullet step dt that decays like PhysX's v <- v (1 - rate h) per PhysX step h."""
+    per_reference_step = max(0.0, 1.0 - rate * reference_step)
+    return per_reference_step ** (dt / reference_step)
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+def preset_path(name: str) -> Path:
+    """The shipped YAML file of a preset."""
+    return Path(str(resources.files("gmpp_data.simulation").joinpath("protocols", f"{name}.yaml")))
+
+
+def list_protocols() -> list[str]:
+    return list(PRESETS)
+
+
+def load_protocol(name_or_path: str | Path, overrides: dict | None = None) -> Protocol:
+    """A preset by name (``gendexgrasp``, ``dro``) or a protocol YAML file, with optional overrides.
+
+    Parameters
+    ----------
+    name_or_path : preset name or path to a YAML file (which may say ``extends: <preset>``)
+    overrides : {"section.key": value}, applied last (e.g. ``{"push.duration": 0.2}``); validated like the file
+    """
+    text = str(name_or_path)
+    if text in PRESETS:
+        data, source = _read_yaml(preset_path(text)), f"preset:{text}"
+    else:
+        path = Path(text)
+        if not path.is_file():
+            raise ConfigError(f"unknown protocol '{text}': not a preset ({', '.join(PRESETS)}) and no such file")
+        data, source = _read_yaml(path), str(path)
+    return _build_protocol(data, source, overrides or {})
+
+
+def parse_override(text: str) -> tuple[str, object]:
+    """``section.key=value`` (value in YAML syntax) -> (``section.key``, value)."""
+    key, sep, value = text.partition("=")
+    if not sep or "." not in key:
+        raise ConfigError(f"override '{text}': expected section.key=value, e.g. push.duration=0.2")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise ConfigError(f"override '{text}': value is not valid YAML") from None
+
+
+def _read_yaml(path: Path) -> dict:
+    try:
+        if path.stat().st_size > MAX_PROTOCOL_BYTES:
+            raise ConfigError(f"{path}: larger than {MAX_PROTOCOL_BYTES // 1024} KiB, not a protocol file")
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"{path}: cannot read protocol file ({type(error).__name__})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a protocol file must be a mapping of sections")
+    return data
+
+
+def _build_protocol(data: dict, source: str, overrides: dict) -> Protocol:
+    unknown = sorted(set(map(str, data)) - TOP_KEYS)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key '{unknown[0]}' (known: {', '.join(sorted(TOP_KEYS))})")
+    if "extends" in data:
+        base = data["extends"]
+        if base not in PRESETS:
+            raise ConfigError(f"{source}: extends '{base}' is not a preset ({', '.join(PRESETS)})")
+        merged = _read_yaml(preset_path(base))
+        for key, value in data.items():
+            if key == "extends":
+                continue
+            if key in SECTIONS and isinstance(value, dict) and isinstance(merged.get(key), dict):
+                merged[key] = {**merged[key], **value}
+            else:
+                merged[key] = value
+        data = merged
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        section, _, key = str(dotted).partition(".")
+        if section not in SECTIONS or not key:
+            raise ConfigError(f"override '{dotted}': unknown section (known: {', '.join(SECTIONS)})")
+        if data.get(section) is None:
+            data[section] = {}
+        data[section][key] = value
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{source}: 'name' must be a non-empty string")
+    version = data.get("version")
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise ConfigError(f"{source}: 'version' must be a positive integer")
+    sections = {}
+    for section, cls in SECTIONS.items():
+        value = data.get(section) or {}
+        if not isinstance(value, dict):
+            raise ConfigError(f"{source}: section '{section}' must be a mapping")
+        sections[section] = _build_section(cls, value, f"{source}: {section}")
+    protocol = Protocol(name=name, version=version, description=str(data.get("description", "")),
+                        reference=str(data.get("reference", "")), source=source, **sections)
+    _check_consistency(protocol, source)
+    return protocol
+
+
+def _build_section(cls, data: dict, where: str):
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"{where}: unknown key '{key}' (known: {', '.join(known)})")
+    for name, spec in known.items():
+        if name not in data and spec.default is MISSING and spec.default_factory is MISSING:
+            raise ConfigError(f"{where}: missing key '{name}' (state it, or start the file with 'extends: <preset>')")
+    hints = typing.get_type_hints(cls)
+    values = {}
+    for name, value in data.items():
+        values[name] = _check_value(name, value, hints[name], known[name].metadata, f"{where}.{name}")
+    return cls(**values)
+
+
+def _check_value(name: str, value, hint, meta: dict, where: str):
+    if name == "hands":
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: must map hand names to rules")
+        return {str(hand): _build_section(HandRule, rule or {}, f"{where}.{hand}") for hand, rule in value.items()}
+    if value is None:
+        if meta.get("optional"):
+            return None
+        raise ConfigError(f"{where}: must not be null")
+    base = _base_type(hint)
+    if base is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: must be true or false, got {value!r}")
+        return value
+    if base in (int, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: must be a number, got {value!r}")
+        if base is int and not float(value).is_integer():
+            raise ConfigError(f"{where}: must be an integer, got {value!r}")
+        value = int(value) if base is int else float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: must be finite, got {value!r}")
+        _check_bounds(value, meta, where)
+        return value
+    if base is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: must be a string, got {value!r}")
+        if meta.get("choices") and value not in meta["choices"]:
+            raise ConfigError(f"{where}: '{value}' is not one of {', '.join(meta['choices'])}")
+        return value
+    if base is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: must be a list, got {value!r}")
+        if meta.get("length") is not None and len(value) != meta["length"]:
+            raise ConfigError(f"{where}: must have {meta['length']} entries, got {len(value)}")
+        if name in ("frozen_joints",):
+            if not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"{where}: must be a list of joint names")
+            return tuple(value)
+        if name == "directions":
+            bad = [v for v in value if v not in DIRECTIONS]
+            if bad or not value:
+                raise ConfigError(f"{where}: {bad[0] if bad else 'empty'!r} is not a direction (use {', '.join(DIRECTIONS)})")
+            return tuple(value)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+            raise ConfigError(f"{where}: must be a list of finite numbers, got {value!r}")
+        if name == "root_effort" and not all(v > 0 for v in value):
+            raise ConfigError(f"{where}: every entry must be positive")
+        return tuple(float(v) for v in value)
+    if base is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: must be a mapping, got {value!r}")
+        out = {}
+        for key, vector in value.items():
+            if not (isinstance(vector, (list, tuple)) and len(vector) == 3
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vector)):
+                raise ConfigError(f"{where}.{key}: must be a 3-vector")
+            out[str(key)] = tuple(float(v) for v in vector)
+        return out
+    raise ConfigError(f"{where}: unsupported value {value!r}")  # pragma: no cover (schema bug)
+
+
+def _base_type(hint):
+    """The concrete type of a field annotation, `X | None` -> X."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        return _base_type(args[0])
+    return origin or hint
+
+
+def _check_bounds(value: float, meta: dict, where: str) -> None:
+    low, high = meta.get("low"), meta.get("high")
+    if low is not None and (value < low or (meta.get("low_open") and value == low)):
+        raise ConfigError(f"{where}: must be {'>' if meta.get('low_open') else '>='} {low}, got {value}")
+    if high is not None and value > high:
+        raise ConfigError(f"{where}: must be <= {high}, got {value}")
+
+
+def _check_consistency(protocol: Protocol, source: str) -> None:
+    if len(set(protocol.push.directions)) != len(protocol.push.directions):
+        raise ConfigError(f"{source}: push.directions repeats a direction")
+    if protocol.steps(protocol.push.duration) < 1:
+        raise ConfigError(f"{source}: push.duration is shorter than one physics.time_step")

@@ -1,0 +1,601 @@
+"""The pybullet scene of one grasp test: a hand (movable or fixed root) and a free object, zero gravity.
+
+Generated files live in ``cache_dir("simulation")``, one folder per content hash (hand URDF text, mesh bytes,
+the protocol settings that shape the file), so they are built once, shared by worker processes and never
+stale. Every client is a DIRECT one: no GUI, no rendering, nothing shared between processes.
+
+Hand URDF (`build_hand_urdf`)
+    The hand's normalised URDF (absolute mesh paths, mesh frame fixes such as Shadow's +90 deg about x baked in)
+    with, per link:
+    - collisions: a link that declares a ``<collision>`` gets convex pieces of its *visual* mesh instead, one
+      ``<collision>`` per piece (CoACD pieces, or one hull). Visual meshes are what grasps were optimised
+      against; the shipped collisions are not usable as they are (Shadow's are 8 mm boxes inside 20 mm fingers,
+      Allegro's are boxes). Links without a URDF collision (EZGripper's 0.42 m visual-only pole) get none.
+    - inertial: density x volume of those pieces (IsaacGym's ``override_com/override_inertia``), written in
+      principal axes because pybullet reads only the diagonal of ``<inertia>``.
+    - no visuals (nothing renders in DIRECT mode; loading them costs time).
+    Joints lose their ``<dynamics>`` (damping, friction): IsaacGym's drives overwrite them with the protocol's
+    stiffness and damping, and Bullet would apply them as explicit torques, which diverge on light finger links
+    (Shadow's damping 100 on 1e-6 kg m^2 links).
+    In ``movable`` mode a fixed ``gmpp_world`` link comes first, then prismatic x, y, z and revolute X, Y, Z
+    joints (intrinsic XYZ Euler angles, scipy's ``'XYZ'`` = GenDexGrasp's ``r2euler``) ending in the hand root,
+    like the ``movable_<hand>.urdf`` files of the IsaacGym tests. Joints keep their URDF names.
+
+Object URDF (`build_object_urdf`)
+    `gmpp_data.objects.write_decomposed_urdf` with the protocol's mass: density x volume of the convex pieces.
+
+Drives (`Scene.drive`)
+    IsaacGym's position drives are implicit PD (stiffness K, damping D) on joints whose inertia is negligible
+    next to D, i.e. overdamped: the joint moves at K/D x error, capped by the drive velocity and the effort.
+    Bullet's POSITION_CONTROL motor is that velocity servo: with positionGain = dt K/D and velocityGain = 1 it
+    targets (K/D) error, clamped to maxVelocity, with at most `force` = effort. (Explicit PD torques at these
+    gains are unstable at any practical step for links of 1e-6 kg m^2.)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from lxml import etree
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from gmpp_data.errors import AssetError
+from gmpp_data.geometry.rotation import matrix_from_rot6d
+from gmpp_data.geometry.sampling import farthest_point_sampling
+from gmpp_data.objects import (
+    ObjectAsset,
+    convex_decomposition,
+    mesh_statistics,
+    write_decomposed_urdf,
+)
+from gmpp_data.paths import atomic_write, cache_dir
+from gmpp_data.simulation.protocols import (
+    DIRECTIONS,
+    HandSettings,
+    ObjectSettings,
+    Protocol,
+    damping_factor,
+)
+
+
+def _import_pybullet_quietly():
+    """pybullet prints its build date to stderr from C when first imported; a CLI whose errors are one line
+    keeps that line out (file descriptor 2 points at /dev/null during the import)."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    saved = os.dup(2)
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+        import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
+p = _import_pybullet_quietly()
+
+SCENE_FORMAT = 3
+"""Bump when the generated files change for the same inputs (it is part of every cache key)."""
+
+ROOT_JOINTS = ("gmpp_root_x", "gmpp_root_y", "gmpp_root_z", "gmpp_root_rx", "gmpp_root_ry", "gmpp_root_rz")
+ROOT_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1))
+WORLD_LINK = "gmpp_world"
+_DUMMY_MASS = 0.01  # kg of each virtual root link (pybullet needs mass on every moving link)
+_DUMMY_INERTIA = 1e-5
+_HULL_SAMPLES = 512  # points on a hull checked against the mesh for the hull-is-enough test
+_MESH_SAMPLES = 50000  # surface samples of the mesh they are measured to
+
+
+# ------------------------------------------------------------------------------------------ convex pieces
+
+
+def thin_hull(piece: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
+    """The convex hull of at most `max_vertices` of a piece's vertices, picked by farthest-point sampling.
+
+    Bullet's convex-convex tests walk every hull vertex; coacd hulls have hundreds. The thinned hull lies inside
+    the original and keeps its extreme points (the first pick is the vertex farthest from the centroid)."""
+    hull = piece if piece.is_convex else piece.convex_hull
+    vertices = np.asarray(hull.vertices, dtype=np.float64)
+    if len(vertices) <= max_vertices:
+        return hull
+    start = int(np.argmax(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
+    keep = farthest_point_sampling(vertices, max_vertices, start_index=start)
+    return trimesh.Trimesh(vertices[keep], process=False).convex_hull
+
+
+def hull_gap(mesh: trimesh.Trimesh) -> float:
+    """Largest distance (m) from the convex hull's surface to the mesh: 0 for a convex mesh.
+
+    Measured from the hull's vertices and seeded area samples to the nearest of the mesh's vertices and a dense
+    seeded sample of its surface (a KD-tree: exact closest-point queries take seconds on 60k-face meshes), so
+    it overestimates by at most the sample spacing, well under a millimetre for household objects."""
+    hull = mesh.convex_hull
+    probes = np.concatenate([np.asarray(hull.vertices), trimesh.sample.sample_surface(hull, _HULL_SAMPLES, seed=0)[0]])
+    surface = np.concatenate([np.asarray(mesh.vertices), trimesh.sample.sample_surface(mesh, _MESH_SAMPLES, seed=0)[0]])
+    distance, _ = cKDTree(surface).query(probes)
+    return float(np.max(distance))
+
+
+def convex_pieces(mesh: trimesh.Trimesh, mode: str, threshold: float, max_pieces: int, tolerance: float,
+                  max_vertices: int) -> list[trimesh.Trimesh]:
+    """Convex collision pieces of a mesh, in its frame.
+
+    mode "hull": one convex hull. mode "coacd": the hull alone when it is within `tolerance` of the mesh (CoACD
+    would return it too, minutes later), else `convex_decomposition` (cached on disk). Every piece is thinned
+    to `max_vertices`."""
+    if mode == "hull" or hull_gap(mesh) <= tolerance:
+        pieces = [mesh.convex_hull]
+    else:
+        pieces = convex_decomposition(mesh, threshold=threshold, max_convex_hull=max_pieces, seed=0)
+    return [thin_hull(piece, max_vertices) for piece in pieces]
+
+
+def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
+    vertices = "\n".join(f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(mesh.vertices, dtype=float).tolist())
+    faces = "\n".join(f"f {a} {b} {c}" for a, b, c in (np.asarray(mesh.faces, dtype=np.int64) + 1).tolist())
+    return f"# gmpp convex piece\n{vertices}\n{faces}\n".encode()
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _key(payload: dict) -> str:
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------------ hand URDF
+
+
+@dataclass(frozen=True)
+class HandFiles:
+    """A generated hand URDF and what went into it."""
+
+    name: str
+    urdf: Path
+    urdf_sha256: str
+    root: str  # "movable" | "fixed"
+    collision: str
+    pieces: dict  # link -> number of convex pieces
+    masses: dict  # link -> kg
+    mesh_sha256: dict  # mesh file path -> sha256, every mesh the hand URDF names
+
+
+def hand_mesh_hashes(hand) -> dict[str, str]:
+    """sha256 of every mesh file referenced by the hand's normalised URDF (visuals and collisions)."""
+    root = etree.fromstring(hand.urdf_text.encode())
+    paths = sorted({m.get("filename") for m in root.iter("mesh") if m.get("filename")})
+    return {path: _file_sha256(Path(path)) for path in paths}
+
+
+def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> HandFiles:
+    """Write (or find in the cache) the simulation URDF of `hand` (see the module docstring).
+
+    Parameters
+    ----------
+    hand : `gmpp_data.hands.Hand`
+    settings : the protocol's hand section (collision mode, decomposition, density)
+    root : "movable" or "fixed"; default `settings.root`
+    """
+    root = root or settings.root
+    meshes = hand_mesh_hashes(hand)
+    shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
+                                                  "hull_tolerance", "max_hull_vertices", "density", "min_link_mass")}
+    key = _key({"format": SCENE_FORMAT, "urdf": hand.urdf_text, "meshes": meshes, "root": root, **shaping})
+    folder = cache_dir("simulation", "hands", f"{_safe(hand.name)}-{key[:20]}")
+    urdf, meta_path = folder / "hand.urdf", folder / "meta.json"
+    if urdf.is_file() and meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text())
+            return HandFiles(hand.name, urdf, _file_sha256(urdf), root, settings.collision, meta["pieces"],
+                             meta["masses"], meshes)
+        except (OSError, ValueError, KeyError):
+            pass  # rebuilt below
+    tree = etree.fromstring(hand.urdf_text.encode())
+    pieces_of, masses = {}, {}
+    for link in tree.findall("link"):
+        name = link.get("name")
+        declared = link.findall("collision")
+        for element in link.findall("visual") + link.findall("inertial"):
+            link.remove(element)
+        pieces = []
+        if settings.collision in ("coacd", "hull") and declared and hand.link_meshes.get(name) is not None:
+            pieces = convex_pieces(hand.link_meshes[name], settings.collision, settings.coacd_threshold,
+                                   settings.coacd_max_pieces, settings.hull_tolerance, settings.max_hull_vertices)
+            for element in declared:
+                link.remove(element)
+            for i, piece in enumerate(pieces):
+                filename = f"{_safe(name)}_{i:03d}.obj"
+                atomic_write(folder / filename, _obj_bytes(piece), skip_unchanged=True)
+                _append_collision(link, filename, f"{name}_piece_{i:03d}")
+        elif settings.collision == "none":
+            for element in declared:
+                link.remove(element)
+        solid = pieces or ([hand.link_meshes[name].convex_hull] if hand.link_meshes.get(name) is not None else [])
+        mass, com, rpy, diagonal = _inertial(solid, settings.density, settings.min_link_mass)
+        link.insert(0, _inertial_element(mass, com, rpy, diagonal))
+        pieces_of[name], masses[name] = len(pieces), mass
+    for joint in tree.findall("joint"):  # IsaacGym's drives replace URDF joint damping and friction; Bullet
+        for element in joint.findall("dynamics"):  # would apply them as explicit torques (unstable on light links)
+            joint.remove(element)
+    if root == "movable":
+        _prepend_movable_root(tree, hand.root_link)
+    etree.indent(tree, space="  ")  # one element per line: pybullet misreads long lines (docs/hands.md)
+    text = etree.tostring(tree, xml_declaration=True, pretty_print=True, encoding="utf-8")
+    atomic_write(meta_path, json.dumps({"hand": hand.name, "pieces": pieces_of, "masses": masses}, indent=1).encode())
+    atomic_write(urdf, text)  # last: an existing URDF always refers to complete pieces
+    return HandFiles(hand.name, urdf, hashlib.sha256(text).hexdigest(), root, settings.collision, pieces_of,
+                     masses, meshes)
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+
+
+def _append_collision(link, filename: str, name: str) -> None:
+    collision = etree.SubElement(link, "collision", name=name)
+    etree.SubElement(collision, "origin", xyz="0 0 0", rpy="0 0 0")
+    geometry = etree.SubElement(collision, "geometry")
+    etree.SubElement(geometry, "mesh", filename=filename, scale="1 1 1")
+
+
+def _inertial(pieces: list[trimesh.Trimesh], density: float, min_mass: float):
+    """(mass, com (3,), principal-axes rpy (3,), principal moments (3,)) of solid convex pieces at `density`;
+    at least `min_mass`, with moments at least those of a 5 mm ball of that mass."""
+    if pieces:
+        solid = trimesh.util.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+        props = trimesh.Trimesh(solid.vertices, solid.faces, process=False).mass_properties  # density 1
+        volume = float(props["volume"])
+    else:
+        volume = 0.0
+    if volume > 0:
+        mass = density * volume
+        com = np.asarray(props["center_mass"], dtype=np.float64)
+        tensor = np.asarray(props["inertia"], dtype=np.float64) * density
+        if mass < min_mass:
+            tensor, mass = tensor * (min_mass / mass), min_mass
+    else:
+        mass, com, tensor = min_mass, np.zeros(3), np.zeros((3, 3))
+    moments, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1
+    moments = np.maximum(moments, 0.4 * mass * 0.005**2)
+    with warnings.catch_warnings():  # symmetric bodies: any principal axes do, gimbal lock is harmless
+        warnings.simplefilter("ignore", UserWarning)
+        rpy = Rotation.from_matrix(axes).as_euler("xyz")  # URDF rpy: fixed axes x, y, z
+    return float(mass), com, rpy, moments
+
+
+def _num(value) -> str:
+    """Shortest round-trip text of a float."""
+    return repr(float(value))
+
+
+def _inertial_element(mass, com, rpy, diagonal):
+    f = _num
+    inertial = etree.Element("inertial")
+    etree.SubElement(inertial, "origin", xyz=" ".join(map(f, com)), rpy=" ".join(map(f, rpy)))
+    etree.SubElement(inertial, "mass", value=f(mass))
+    etree.SubElement(inertial, "inertia", ixx=f(diagonal[0]), ixy="0", ixz="0", iyy=f(diagonal[1]), iyz="0",
+                     izz=f(diagonal[2]))
+    return inertial
+
+
+def _prepend_movable_root(tree, hand_root: str) -> None:
+    """gmpp_world (fixed base) -> x -> y -> z -> X -> Y -> Z -> hand root; dummy links carry a little mass."""
+    f = repr
+    names = [WORLD_LINK] + [f"{joint}_link" for joint in ROOT_JOINTS[:-1]]
+    position = 0
+    for name in names:
+        link = etree.Element("link", name=name)
+        inertial = etree.SubElement(link, "inertial")
+        etree.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+        etree.SubElement(inertial, "mass", value=f(_DUMMY_MASS))
+        etree.SubElement(inertial, "inertia", ixx=f(_DUMMY_INERTIA), ixy="0", ixz="0", iyy=f(_DUMMY_INERTIA),
+                         iyz="0", izz=f(_DUMMY_INERTIA))
+        tree.insert(position, link)
+        position += 1
+    for i, (joint_name, axis) in enumerate(zip(ROOT_JOINTS, ROOT_AXES)):
+        joint = etree.Element("joint", name=joint_name, type="prismatic" if i < 3 else "continuous")
+        etree.SubElement(joint, "parent", link=names[i])
+        etree.SubElement(joint, "child", link=names[i + 1] if i + 1 < len(names) else hand_root)
+        etree.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
+        etree.SubElement(joint, "axis", xyz=" ".join(map(str, axis)))
+        if i < 3:
+            etree.SubElement(joint, "limit", lower="-5", upper="5", effort="1000", velocity="10")
+        tree.insert(position, joint)
+        position += 1
+
+
+# ------------------------------------------------------------------------------------------ object URDF
+
+
+@dataclass(frozen=True)
+class ObjectFiles:
+    """A generated object URDF, its convex pieces and the numbers the protocols need."""
+
+    name: str
+    urdf: Path
+    urdf_sha256: str
+    source_sha256: str
+    mass: float  # kg = density x pieces_volume
+    pieces_volume: float  # m^3, sum over the convex pieces
+    mesh_volume: float  # m^3 of the mesh (its convex hull when not watertight), GenDexGrasp's force volume
+    volume_source: str  # "mesh" | "convex_hull"
+    watertight: bool
+    n_pieces: int
+
+    def pieces(self) -> list[trimesh.Trimesh]:
+        """The convex collision pieces, read back from the URDF folder."""
+        files = sorted(self.urdf.parent.glob(f"{self.urdf.stem}_collision_*.obj"))
+        return [trimesh.load(path, force="mesh", process=False) for path in files]
+
+
+def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFiles:
+    """Write (or find in the cache) the object's one-link URDF with the protocol's collision pieces and mass."""
+    stats = mesh_statistics(asset.mesh)
+    shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
+                                                  "hull_tolerance", "max_hull_vertices", "density")}
+    key = _key({"format": SCENE_FORMAT, "source": asset.sha256, "name": asset.name, **shaping})
+    folder = cache_dir("simulation", "objects", f"{_safe(asset.name)}-{key[:20]}")
+    meta_path = folder / "meta.json"
+    if meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text())
+            urdf = folder / meta["urdf"]
+            if urdf.is_file():
+                return ObjectFiles(asset.name, urdf, _file_sha256(urdf), asset.sha256, meta["mass"],
+                                   meta["pieces_volume"], stats["volume"], stats["volume_source"],
+                                   stats["is_watertight"], meta["n_pieces"])
+        except (OSError, ValueError, KeyError):
+            pass
+    pieces = convex_pieces(asset.mesh, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
+                           settings.hull_tolerance, settings.max_hull_vertices)
+    pieces_volume = float(sum(piece.volume for piece in pieces))
+    if not pieces_volume > 0:
+        raise AssetError(f"object '{asset.name}': its convex pieces have no volume")
+    mass = settings.density * pieces_volume
+    urdf = write_decomposed_urdf(asset, folder, mass=mass, pieces=pieces)
+    meta = {"urdf": urdf.name, "mass": mass, "pieces_volume": pieces_volume, "n_pieces": len(pieces)}
+    atomic_write(meta_path, json.dumps(meta, indent=1).encode())
+    return ObjectFiles(asset.name, urdf, _file_sha256(urdf), asset.sha256, mass, pieces_volume, stats["volume"],
+                       stats["volume_source"], stats["is_watertight"], len(pieces))
+
+
+# ------------------------------------------------------------------------------------------ root pose
+
+
+def root_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t (3,), R (3, 3)) of the hand root for q = [t, r6, joints], r6 decoded with the robust decoder."""
+    import torch
+
+    q = np.asarray(q, dtype=np.float64)
+    rotation = matrix_from_rot6d(torch.as_tensor(q[3:9], dtype=torch.float64)).numpy()
+    return q[:3].copy(), rotation
+
+
+def euler_xyz(rotation: np.ndarray) -> np.ndarray:
+    """Intrinsic XYZ Euler angles (alpha, beta, gamma), R = Rx(alpha) Ry(beta) Rz(gamma): GenDexGrasp's
+    r2euler(R, "XYZ") and DRO-Grasp's as_euler('XYZ'). At gimbal lock (beta = +-pi/2) scipy sets gamma = 0;
+    the angles still give R exactly."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return Rotation.from_matrix(rotation).as_euler("XYZ")
+
+
+# ------------------------------------------------------------------------------------------ the scene
+
+
+def _pose_matrix(position, quaternion) -> np.ndarray:
+    matrix = np.eye(4)
+    matrix[:3, :3] = Rotation.from_quat(quaternion).as_matrix()
+    matrix[:3, 3] = position
+    return matrix
+
+
+class Scene:
+    """One pybullet DIRECT client holding one grasp test at a time.
+
+    `load` resets the whole simulation, so every grasp starts from a fresh world whatever ran before in this
+    client: results depend only on the grasp, never on the order or the worker it ran in.
+    """
+
+    def __init__(self):
+        self.client = p.connect(p.DIRECT)
+        self.hand = self.hand_files = self.protocol = None
+        self.hand_body = self.object_body = None
+        self._constraint = None
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -------------------------------------------------------------- building
+    def load(self, protocol: Protocol, hand=None, hand_files: HandFiles | None = None,
+             object_files: ObjectFiles | None = None, fix_object: bool = False) -> Scene:
+        """Reset the world and load the hand (optional), the object (optional) at the origin, frictions and
+        damping from `protocol`. `fix_object` welds the object to the world (a test fixture)."""
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        physics = protocol.physics
+        p.setPhysicsEngineParameter(fixedTimeStep=physics.time_step, numSolverIterations=physics.solver_iterations,
+                                    numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c)
+        p.setGravity(*physics.gravity, physicsClientId=c)
+        self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
+        self.hand_body = self.object_body = self._constraint = None
+        if hand is not None:
+            self._load_hand(hand, hand_files, protocol)
+        if object_files is not None:
+            self._load_object(object_files, protocol)
+            if fix_object:
+                self._constraint = p.createConstraint(self.object_body, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0),
+                                                      (0, 0, 0), self._com_world(), physicsClientId=c)
+                p.changeConstraint(self._constraint, maxForce=1e9, physicsClientId=c)
+        return self
+
+    def _friction(self, mu: float) -> float:
+        return math.sqrt(mu) if self.protocol.physics.friction_combine == "average" else mu
+
+    def _load_hand(self, hand, files: HandFiles, protocol: Protocol) -> None:
+        c = self.client
+        flags = p.URDF_USE_INERTIA_FROM_FILE
+        if protocol.hand.self_collision:
+            flags |= p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
+        self.hand_body = body = p.loadURDF(str(files.urdf), useFixedBase=True, flags=flags, physicsClientId=c)
+        self.joint_index, self.link_index = {}, {}
+        for j in range(p.getNumJoints(body, physicsClientId=c)):
+            info = p.getJointInfo(body, j, physicsClientId=c)
+            self.joint_index[info[1].decode()] = j
+            self.link_index[info[12].decode()] = j
+        self.link_index.setdefault(hand.root_link, -1)  # fixed mode: the root is the base
+        missing = [name for name in hand.joint_names if name not in self.joint_index]
+        if missing:
+            raise AssetError(f"{files.urdf}: pybullet lost joint(s) {', '.join(missing)}")
+        self.root_joints = [self.joint_index[name] for name in ROOT_JOINTS] if files.root == "movable" else []
+        self.hand_joints = [self.joint_index[name] for name in hand.joint_names]
+        self._links = [self.link_index[name] for name in hand.link_names]
+        base = p.getDynamicsInfo(body, -1, physicsClientId=c)
+        self._base_inertial = (base[3], base[4])
+        mu = self._friction(protocol.hand.friction)
+        for link in [-1, *range(p.getNumJoints(body, physicsClientId=c))]:
+            p.changeDynamics(body, link, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
+                             linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        effort, velocity = [], []
+        for joint in hand.joints:
+            effort.append(joint.effort if joint.effort else protocol.hand.default_effort)
+            velocity.append(protocol.hand.max_velocity or joint.velocity or None)
+        if files.root == "movable":
+            effort = list(protocol.hand.root_effort) + effort
+            velocity = [protocol.hand.max_velocity] * 6 + velocity
+        self._effort, self._max_velocity = effort, velocity
+
+    def _load_object(self, files: ObjectFiles, protocol: Protocol) -> None:
+        c = self.client
+        self.object_body = body = p.loadURDF(str(files.urdf), (0, 0, 0), (0, 0, 0, 1),
+                                             flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        p.changeDynamics(body, -1, lateralFriction=self._friction(protocol.object.friction), rollingFriction=0.0,
+                         spinningFriction=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        info = p.getDynamicsInfo(body, -1, physicsClientId=c)
+        self.object_mass = float(info[0])
+        self._object_inertial = (info[3], info[4])
+        settings, dt = protocol.object, protocol.physics.time_step
+        self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt)
+                              for rate in (settings.linear_damping, settings.angular_damping))
+
+    # -------------------------------------------------------------- hand state
+    def driven_joints(self) -> list[int]:
+        return self.root_joints + self.hand_joints
+
+    def set_hand_state(self, q: np.ndarray, joints: np.ndarray | None = None) -> None:
+        """Put the hand at grasp pose q (root from q[:9]) with joint values `joints` (default q[9:]), at rest."""
+        c, body = self.client, self.hand_body
+        t, rotation = root_pose(q)
+        joints = np.asarray(q[9:] if joints is None else joints, dtype=np.float64)
+        if self.root_joints:
+            for index, value in zip(self.root_joints, [*t, *euler_xyz(rotation)]):
+                p.resetJointState(body, index, float(value), 0.0, physicsClientId=c)
+        else:
+            quaternion = Rotation.from_matrix(rotation).as_quat()
+            com_pos, com_orn = p.multiplyTransforms(t.tolist(), quaternion.tolist(), *self._base_inertial)
+            p.resetBasePositionAndOrientation(body, com_pos, com_orn, physicsClientId=c)
+        for index, value in zip(self.hand_joints, joints):
+            p.resetJointState(body, index, float(value), 0.0, physicsClientId=c)
+
+    def root_values(self, q: np.ndarray) -> list[float]:
+        """The six virtual joint values (t, intrinsic XYZ Euler) of q's root pose ([] in fixed mode)."""
+        if not self.root_joints:
+            return []
+        t, rotation = root_pose(q)
+        return [*map(float, t), *map(float, euler_xyz(rotation))]
+
+    def drive(self, targets: np.ndarray) -> None:
+        """Hold position targets for the driven joints (virtual root first in movable mode, then q[9:] order)
+        with the protocol's drive law (module docstring). Targets persist until the next call."""
+        c, settings = self.client, self.protocol.hand
+        gain = self.protocol.physics.time_step * settings.stiffness / settings.damping
+        for index, target, force, velocity in zip(self.driven_joints(), targets, self._effort, self._max_velocity):
+            options = {"maxVelocity": float(velocity)} if velocity else {}
+            p.setJointMotorControl2(self.hand_body, index, p.POSITION_CONTROL, targetPosition=float(target),
+                                    targetVelocity=0.0, positionGain=gain, velocityGain=1.0, force=float(force),
+                                    physicsClientId=c, **options)
+
+    def joint_positions(self) -> np.ndarray:
+        """(DoF,) current hand joint values in q[9:] order."""
+        states = p.getJointStates(self.hand_body, self.hand_joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states], dtype=np.float64)
+
+    def link_frames(self) -> np.ndarray:
+        """(L, 4, 4) URDF link frames of the hand in the world (= object) frame, in `hand.link_names` order."""
+        c, body = self.client, self.hand_body
+        frames = np.empty((len(self._links), 4, 4))
+        movable = [i for i in self._links if i >= 0]
+        states = dict(zip(movable, p.getLinkStates(body, movable, computeForwardKinematics=True,
+                                                   physicsClientId=c))) if movable else {}
+        for k, index in enumerate(self._links):
+            if index >= 0:
+                frames[k] = _pose_matrix(states[index][4], states[index][5])
+            else:
+                com_pos, com_orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+                frames[k] = _pose_matrix(*p.multiplyTransforms(com_pos, com_orn, *p.invertTransform(*self._base_inertial)))
+        return frames
+
+    # -------------------------------------------------------------- object state
+    def _com_world(self) -> tuple:
+        return p.getBasePositionAndOrientation(self.object_body, physicsClientId=self.client)[0]
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,), quaternion xyzw (4,)) of the object frame (not its centre of mass)."""
+        com_pos, com_orn = p.getBasePositionAndOrientation(self.object_body, physicsClientId=self.client)
+        position, orientation = p.multiplyTransforms(com_pos, com_orn, *p.invertTransform(*self._object_inertial))
+        return np.array(position), np.array(orientation)
+
+    # -------------------------------------------------------------- stepping
+    def step(self, force: np.ndarray | None = None) -> None:
+        """One physics step with `force` (world frame, N) on the object for this step only (Bullet clears
+        external forces after every step), and the protocol's PhysX-style damping.
+
+        PhysX adds the external force's velocity increment, scales the velocity by the damping factor, then
+        solves contacts and moves the body. Scaling the object's current velocity *and* this step's force by
+        the same factor before a Bullet step gives exactly that order (f v + f F dt / m = f (v + F dt / m)).
+        """
+        c, body = self.client, self.object_body
+        linear_factor, angular_factor = self._damping if body is not None else (1.0, 1.0)
+        if (linear_factor, angular_factor) != (1.0, 1.0):
+            linear, angular = p.getBaseVelocity(body, physicsClientId=c)
+            p.resetBaseVelocity(body, [v * linear_factor for v in linear], [w * angular_factor for w in angular],
+                                physicsClientId=c)
+        if body is not None and force is not None:
+            point = self.object_pose()[0] if self.protocol.push.force_point == "origin" else self._com_world()
+            p.applyExternalForce(body, -1, [float(f) * linear_factor for f in force], list(point), p.WORLD_FRAME,
+                                 physicsClientId=c)
+        p.stepSimulation(physicsClientId=c)
+
+    def push_force(self, object_files: ObjectFiles, direction: str) -> np.ndarray:
+        """(3,) force of one push window: force_scale x mesh volume (per_volume) or x mass (per_mass)."""
+        push = self.protocol.push
+        size = object_files.mesh_volume if push.force_rule == "per_volume" else self.object_mass
+        return push.force_scale * size * np.asarray(DIRECTIONS[direction])
