@@ -34,3 +34,10 @@ def handles_errors(command):
 
 def print_json(data) -> None:
     sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
+
+
+def split_names(values: list[str] | None) -> list[str] | None:
+    """Names from a repeated option, each value possibly a comma-separated list; None when none were given."""
+    if not values:
+        return None
+    return [name.strip() for value in values for name in value.split(",") if name.strip()]

@@ -2,7 +2,7 @@
 
 Examples:
     gmpp preprocess --multidex MultiDex --assets data --out multidex.h5 --workers 2
-    gmpp preprocess --multidex synth --out demo.h5 --hands proc_tri3 proc_pinch2 --objects primitive+can
+    gmpp preprocess --multidex synth --out demo.h5 --hands proc_tri3,proc_pinch2 --objects primitive+can
     gmpp info multidex.h5
     gmpp validate multidex.h5
 """
@@ -16,7 +16,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import console, error_console, handles_errors, print_json
+from cli.common import console, error_console, handles_errors, print_json, split_names
 
 
 @handles_errors
@@ -24,8 +24,8 @@ def preprocess(
     multidex: Path = typer.Option(..., "--multidex", help="MultiDex folder (<hand>/<hand>.pt) or one .pt file."),
     out: Path = typer.Option(..., "--out", help="Output dataset, e.g. multidex.h5."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp data folder (or folder of URDFs and meshes)."),
-    hands: Optional[List[str]] = typer.Option(None, "--hands", help="Only these hands (repeat the option or list them)."),
-    objects: Optional[List[str]] = typer.Option(None, "--objects", help="Only these objects."),
+    hands: Optional[List[str]] = typer.Option(None, "--hands", help="Only these hands (repeat the option, or comma-separated)."),
+    objects: Optional[List[str]] = typer.Option(None, "--objects", help="Only these objects (repeat the option, or comma-separated)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
     seed: int = typer.Option(0, "--seed", help="Seeds every sample (same seed, same dataset)."),
     rest_pose: str = typer.Option("mid", "--rest-pose", help="mid (paper) or quarter (GeoMatch code)."),
@@ -52,7 +52,7 @@ def preprocess(
             progress.update(task, rate=f"{speed:.0f} grasps/s" if speed else "")
 
         try:
-            summary = run(multidex, out, assets, hands or None, objects or None, config, workers, overwrite, skip_unknown_objects, on_start, on_chunk)
+            summary = run(multidex, out, assets, split_names(hands), split_names(objects), config, workers, overwrite, skip_unknown_objects, on_start, on_chunk)
         except KeyboardInterrupt:
             error_console.print(f"interrupted: run the same command again to resume ({out}.partial)")
             raise typer.Exit(130) from None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets, dataset, demo, simulate
+from cli import assets, dataset, demo, simulate, synthesize
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -18,6 +18,7 @@ app.command("preprocess")(dataset.preprocess)
 app.command("info")(dataset.info)
 app.command("validate")(dataset.validate)
 app.command("simulate")(simulate.simulate)
+app.command("synthesize")(synthesize.synthesize)
 
 
 def main() -> None:

@@ -68,7 +68,7 @@ def _local(hand: Hand, points: np.ndarray, links: np.ndarray, rest_q: np.ndarray
     return np.einsum("pij,pj->pi", frames[:, :3, :3], points) + frames[:, :3, 3]
 
 
-def hand_geometry(hand: Hand, surface_points: int = 512, self_points: int = 128, contacts_file: Path | None = None, seed: int = 0) -> HandGeometry:
+def hand_geometry(hand: Hand, surface_points: int = 1000, self_points: int = 128, contacts_file: Path | None = None, seed: int = 0) -> HandGeometry:
     """Sample the hand once (rest pose) and keep every point in its link frame."""
     cloud = rest_pose_cloud(hand, count=1000, seed=seed)
     points, normals, links = cloud.points.astype(np.float64), cloud.normals.astype(np.float64), cloud.link_index.astype(np.int64)
@@ -155,14 +155,7 @@ def grasp_energy(geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contac
     contact_points = (contact_frames[..., :3, :3] @ geometry.candidate_local[contacts][..., None]).squeeze(-1) + contact_frames[..., :3, 3]
     distance = sdf(contact_points)  # (B, n)
     e_dis = distance.abs().sum(-1)
-    normals = -sdf.normals(contact_points)  # inward: the direction a contact pushes
-    relative = contact_points - centre
-    n = contacts.shape[1]
-    grasp_matrix = torch.zeros(batch, 6, 3 * n, dtype=q.dtype)
-    for i in range(n):
-        grasp_matrix[:, 0:3, 3 * i:3 * i + 3] = torch.eye(3, dtype=q.dtype)
-        grasp_matrix[:, 3:6, 3 * i:3 * i + 3] = _skew(relative[:, i])
-    e_fc = (grasp_matrix @ normals.reshape(batch, 3 * n, 1)).squeeze(-1).norm(dim=-1)
+    e_fc = force_closure(contact_points, -sdf.normals(contact_points), centre)  # inward normals: how contacts push
     surface = pose(geometry.surface_local, geometry.surface_link)  # (B, P, 3)
     depth = torch.relu(-sdf(surface))
     e_pen = depth.sum(-1)
@@ -175,6 +168,26 @@ def grasp_energy(geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contac
     total = weights.fc * e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joints * e_joints
     return {"total": total, "fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joints": e_joints,
             "contact_distance": distance.abs().amax(-1), "depth": depth.amax(-1)}
+
+
+def force_closure(points: torch.Tensor, normals: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+    """|| G n ||: the net wrench (force; torque about `centre`) of unit forces along `normals` at `points`.
+
+    Parameters
+    ----------
+    points, normals : (B, n, 3) contact points and force directions
+    centre : (3,) torque origin
+
+    Returns
+    -------
+    (B,) zero when equal pushes at the contacts balance.
+    """
+    batch, n = points.shape[:2]
+    grasp_matrix = torch.zeros(batch, 6, 3 * n, dtype=points.dtype)
+    for i in range(n):
+        grasp_matrix[:, 0:3, 3 * i:3 * i + 3] = torch.eye(3, dtype=points.dtype)
+        grasp_matrix[:, 3:6, 3 * i:3 * i + 3] = _skew(points[:, i] - centre)
+    return (grasp_matrix @ normals.reshape(batch, 3 * n, 1)).squeeze(-1).norm(dim=-1)
 
 
 def _skew(v: torch.Tensor) -> torch.Tensor:

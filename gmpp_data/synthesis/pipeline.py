@@ -35,7 +35,7 @@ class KeepRule:
     point deeper than `penetration` inside the object, self-penetration energy below `self_penetration`."""
 
     contact_distance: float = 0.005
-    penetration: float = 0.002
+    penetration: float = 0.0015
     self_penetration: float = 1e-3
 
 
@@ -50,6 +50,22 @@ class ObjectResult:
 
 PhysicsFilter = Callable[[str, np.ndarray, int], np.ndarray]
 """(object name, q (K, Q), seed) -> (K,) bool: which grasps pass the physics test."""
+
+
+@dataclass(frozen=True)
+class SimulationFilter:
+    """A PhysicsFilter running a `gmpp simulate` protocol in this process (picklable, for worker processes)."""
+
+    hand: str
+    protocol: str
+    assets: Path | None = None
+
+    def __call__(self, object_name: str, q: np.ndarray, seed: int) -> np.ndarray:
+        from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
+
+        settings = RunSettings(load_protocol(self.protocol), self.assets, int(seed))
+        jobs = [GraspJob(i, self.hand, object_name, tuple(float(v) for v in row)) for i, row in enumerate(q)]
+        return np.array([record["success"] for record in run_grasps(jobs, settings, workers=1)], dtype=bool)
 
 
 def synthesize_object(
@@ -93,45 +109,75 @@ def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConf
 
 def synthesize(
     hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
-    config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), physics: PhysicsFilter | None = None,
-    protocol: str | None = None, max_batches: int = 8, contacts_file: Path | None = None,
+    config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
+    max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1,
     on_object: Callable[[ObjectResult, bool], None] | None = None,
 ) -> dict:
-    """Synthesise grasps of `hand_name` on every object and write `<out>/<hand>/<hand>.pt`. Returns a summary."""
-    torch.set_num_threads(1)
+    """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
+    those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only), write
+    `<out>/<hand>/<hand>.pt`. Returns a summary."""
     hand = load_hand(hand_name, assets)
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
+    if protocol is not None:
+        from gmpp_data.simulation import load_protocol
+
+        load_protocol(protocol)  # an unknown protocol fails before any work
     folder = Path(out) / hand.name
     parts = folder / "parts"
     parts.mkdir(parents=True, exist_ok=True)
     key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches)
-    results = []
+    physics = SimulationFilter(hand.name, protocol, assets) if protocol is not None else None
+    results: dict[str, ObjectResult] = {}
+    todo = []
     for name in objects:
-        part = parts / f"{name.replace('/', '_')}.npz"
-        cached = _read_part(part, key)
+        cached = _read_part(_part_path(parts, name), key)
         if cached is not None:
-            results.append(cached)
+            results[name] = cached
             if on_object:
                 on_object(cached, True)
-            continue
-        result = synthesize_object(hand, name, assets, per_object, config, rule, physics, max_batches, contacts_file)
-        atomic_write(part, lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
-        results.append(result)
+        else:
+            todo.append(name)
+    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file) for name in todo]
+    for result in _map(_synthesize_one, arguments, workers):
+        atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
+        results[result.object] = result
         if on_object:
             on_object(result, False)
-    q = np.concatenate([r.q for r in results]) if results else np.zeros((0, hand.q_dim))
-    names = [r.object for r in results for _ in range(len(r.q))]
+    ordered = [results[name] for name in objects]
+    q = np.concatenate([r.q for r in ordered]) if ordered else np.zeros((0, hand.q_dim))
+    names = [r.object for r in ordered for _ in range(len(r.q))]
     path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names))
-    tried = sum(r.tried for r in results)
-    kept = len(q)
-    seconds = sum(r.seconds for r in results)
+    tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
-        "hand": hand.name, "out": str(path), "objects": {r.object: len(r.q) for r in results}, "tried": tried,
-        "passed_geometry": sum(r.passed_geometry for r in results), "kept": kept, "yield": kept / tried if tried else 0.0,
-        "seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
+        "hand": hand.name, "out": str(path), "protocol": protocol, "objects": {r.object: len(r.q) for r in ordered},
+        "tried": tried, "passed_geometry": sum(r.passed_geometry for r in ordered), "kept": kept,
+        "yield": kept / tried if tried else 0.0, "cpu_seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
         "joint_diversity": float(np.std(q[:, 9:], axis=0, ddof=1).mean()) if kept > 1 else 0.0,
     }
+
+
+def _part_path(parts: Path, object_name: str) -> Path:
+    return parts / f"{object_name.replace('/', '_')}.npz"
+
+
+def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file) -> ObjectResult:
+    torch.set_num_threads(1)
+    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file)
+
+
+def _map(function, arguments: list[tuple], workers: int):
+    """function(*args) for each, in this process or over `workers` processes; results as they finish."""
+    if workers <= 1 or len(arguments) <= 1:
+        for args in arguments:
+            yield function(*args)
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(arguments)), mp_context=get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(function, *args) for args in arguments]):
+            yield future.result()
 
 
 def _read_part(path: Path, key: str) -> ObjectResult | None:

@@ -1,0 +1,131 @@
+"""Grasp synthesis: energies against independent computations, determinism, resume, the physics filter."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from cli.main import app
+from gmpp_data.errors import GmppError
+from gmpp_data.hands import load_hand
+from gmpp_data.multidex import read_multidex
+from gmpp_data.objects import load_object
+from gmpp_data.objects.sdf import object_sdf
+from gmpp_data.synthesis import SynthesisConfig, hand_geometry, optimise
+from gmpp_data.synthesis.energy import force_closure
+from gmpp_data.synthesis.pipeline import KeepRule, synthesize
+
+FAST = SynthesisConfig(restarts=16, iterations=200)
+runner = CliRunner()
+
+
+def test_force_closure_is_the_net_wrench():
+    rng = np.random.default_rng(0)
+    points, normals, centre = rng.normal(size=(5, 4, 3)), rng.normal(size=(5, 4, 3)), rng.normal(size=3)
+    force = normals.sum(axis=1)
+    torque = np.cross(points - centre, normals).sum(axis=1)
+    expected = np.linalg.norm(np.concatenate([force, torque], axis=1), axis=1)
+    got = force_closure(torch.as_tensor(points), torch.as_tensor(normals), torch.as_tensor(centre))
+    np.testing.assert_allclose(got.numpy(), expected, rtol=1e-12)
+    # antipodal pushes through the centre balance
+    pair = torch.tensor([[[0.03, 0, 0], [-0.03, 0, 0]]], dtype=torch.float64)
+    assert float(force_closure(pair, -pair / 0.03, torch.zeros(3, dtype=torch.float64))) < 1e-12
+
+
+def test_sdf_of_a_ball_equals_the_analytic_distance():
+    ball = load_object("primitive+ball")  # radius 3.5 cm
+    sdf = object_sdf(ball)
+    rng = np.random.default_rng(1)
+    points = torch.as_tensor(rng.normal(size=(2000, 3)) * 0.04, dtype=torch.float32)
+    exact = points.norm(dim=-1) - 0.035
+    near = exact.abs() < 0.01
+    assert (sdf(points)[near] - exact[near]).abs().max() < 5e-4
+    normals = sdf.normals(points[near])
+    assert torch.nn.functional.cosine_similarity(normals, points[near], dim=-1).min() > 0.97
+    far = torch.tensor([[0.5, 0.0, 0.0]])
+    assert abs(float(sdf(far)) - 0.465) < 1e-3
+
+
+def test_optimisation_lowers_energy_and_is_deterministic():
+    hand, ball = load_hand("proc_pinch2"), load_object("primitive+box_small")
+    geometry, sdf = hand_geometry(hand), object_sdf(ball)
+    short = SynthesisConfig(restarts=8, iterations=1)
+    start = optimise(geometry, sdf, ball.mesh, short, seed=3)
+    result = optimise(geometry, sdf, ball.mesh, SynthesisConfig(restarts=8, iterations=150), seed=3)
+    assert np.median(result.energies["total"]) < 0.5 * np.median(start.energies["total"])
+    again = optimise(geometry, sdf, ball.mesh, SynthesisConfig(restarts=8, iterations=150), seed=3)
+    np.testing.assert_array_equal(result.q, again.q)
+    np.testing.assert_array_equal(result.contacts, again.contacts)
+
+
+@pytest.fixture(scope="module")
+def synthesised(tmp_path_factory):
+    out = tmp_path_factory.mktemp("synth")
+    summary = synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, out, config=FAST, protocol="gendexgrasp")
+    return out, summary
+
+
+def test_kept_grasps_touch_without_penetrating_and_pass_resimulation(synthesised):
+    from gmpp_data.simulation import evaluate_grasp_file, load_protocol
+
+    out, summary = synthesised
+    path = out / "proc_pinch2" / "proc_pinch2.pt"
+    grasps = read_multidex(path, q_dims={"proc_pinch2": 13})
+    assert summary["kept"] == len(grasps) >= 6
+    hand = load_hand("proc_pinch2")
+    rule = KeepRule()
+    for name in set(grasps.object_names):
+        q = np.stack([g for g, o in zip(grasps.q, grasps.object_names) if o == name])
+        sdf = object_sdf(load_object(name))
+        surface = torch.cat([torch.as_tensor(m.sample(400, seed=0), dtype=torch.float32)[None] for m in hand.posed_link_meshes(q[0]).values()], 1)
+        assert float(torch.relu(-sdf(surface)).max()) < rule.penetration + 2e-3  # dense mesh sample, not the optimiser's points
+    results, _ = evaluate_grasp_file(path, None, load_protocol("gendexgrasp"), seed=7)
+    assert results["success_rate"]["overall"] >= 0.9
+
+
+def test_same_seed_same_file(synthesised, tmp_path):
+    out, _ = synthesised
+    synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp")
+    assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
+
+
+def test_interrupted_run_resumes_per_object(synthesised, tmp_path):
+    out, _ = synthesised
+    seen = []
+
+    def stop_after_first(result, cached):
+        seen.append((result.object, cached))
+        if len(seen) == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=stop_after_first)
+    assert not (tmp_path / "proc_pinch2" / "proc_pinch2.pt").exists()
+    synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=lambda r, c: seen.append((r.object, c)))
+    assert seen[1:] == [("primitive+box_small", True), ("primitive+small_ball", False)]
+    assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
+
+
+def test_gendexgrasp_contact_candidates(assets):
+    hand = load_hand("ezgripper", assets)
+    geometry = hand_geometry(hand, contacts_file=assets / "urdf" / "contact_ezgripper.json")
+    links = {hand.link_names[i] for i in geometry.candidate_link.tolist()}
+    assert links == {"left_ezgripper_finger_L1_1", "left_ezgripper_finger_L1_2", "left_ezgripper_finger_L2_1", "left_ezgripper_finger_L2_2"}
+    with pytest.raises(GmppError, match="not a readable contact candidate JSON"):
+        hand_geometry(hand, contacts_file=assets / "urdf" / "urdf_assets_meta.json.missing")
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--hand", "no_such_hand", "--objects", "primitive+can"], "unknown hand 'no_such_hand'"),
+        (["--hand", "proc_pinch2", "--objects", "primitive+nothing"], "primitive+nothing"),
+        (["--hand", "proc_pinch2", "--objects", "primitive+can", "--protocol", "nope"], "nope"),
+    ],
+)
+def test_cli_bad_input_exits_2(args, message, tmp_path):
+    result = runner.invoke(app, ["synthesize", *args, "--out", str(tmp_path)])
+    assert result.exit_code == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.rglob("*.pt"))
