@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 WORKERS ?= 2
 
-.PHONY: install test demo clean
+.PHONY: install test demo embedded clean
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,10 @@ test: install
 
 demo: install
 	$(BIN)/gmpp demo --out demo-out
+
+# Regenerate the shipped grasps of the embedded default (gmpp_data/embedded_data) from their recipe.
+embedded: install
+	$(BIN)/python -m gmpp_data.embedded --rebuild --workers $(WORKERS)
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache

@@ -399,3 +399,28 @@ def test_a_mesh_file_loads_by_path(tmp_path):
     assert asset.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
     assert asset.mesh.is_watertight
     np.testing.assert_allclose(asset.mesh.bounds, primitive_mesh("cone").bounds, atol=1e-9)
+
+
+def test_urdf_inertia_of_a_tilted_box_survives_pybullet(tmp_path):
+    """A box turned off the axes has a full inertia tensor; pybullet reads only the diagonal, so the URDF must
+    carry principal axes: diag(moments) in the inertial frame must give back trimesh's tensor."""
+    import pybullet as p
+    import trimesh
+    from scipy.spatial.transform import Rotation
+
+    from gmpp_data.objects import write_decomposed_urdf
+
+    box = trimesh.creation.box(extents=(0.04, 0.08, 0.12))
+    box.apply_transform(trimesh.transformations.rotation_matrix(0.6, [1, 1, 0]))
+    urdf = write_decomposed_urdf(box, tmp_path, density=500.0, pieces=[box])
+    client = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(urdf), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=client)
+        info = p.getDynamicsInfo(body, -1, physicsClientId=client)
+        rotation = Rotation.from_quat(info[4]).as_matrix()
+        recovered = rotation @ np.diag(info[2]) @ rotation.T
+    finally:
+        p.disconnect(client)
+    expected = box.mass_properties["inertia"] * 500.0
+    np.testing.assert_allclose(recovered, expected, atol=1e-4 * np.abs(expected).max())
+    assert np.abs(expected - np.diag(np.diag(expected))).max() > 0.05 * np.abs(expected).max()  # really off-diagonal

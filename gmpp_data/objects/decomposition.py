@@ -22,6 +22,7 @@ import numpy as np
 import trimesh
 
 from gmpp_data.errors import AssetError, GmppError
+from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
 from gmpp_data.paths import atomic_write, cache_dir
 
@@ -196,6 +197,7 @@ def write_decomposed_urdf(
     total = float(mass) if mass is not None else float(density or DEFAULT_DENSITY) * float(props["volume"])
     inertia = np.asarray(props["inertia"]) * (total / float(props["mass"]))
     com = np.asarray(props["center_mass"], dtype=float)
+    moments, rpy = principal_axes(inertia)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -216,11 +218,10 @@ def write_decomposed_urdf(
         f"inertial from the {source}, mass {f(total)} kg -->",
         f"<robot name={quoteattr(name)}>",
         '  <link name="object">',
-        "    <inertial>",
-        f'      <origin xyz="{f(com[0])} {f(com[1])} {f(com[2])}" rpy="0 0 0"/>',
+        "    <inertial>",  # principal axes: pybullet reads only the diagonal of <inertia>
+        f'      <origin xyz="{f(com[0])} {f(com[1])} {f(com[2])}" rpy="{f(rpy[0])} {f(rpy[1])} {f(rpy[2])}"/>',
         f'      <mass value="{f(total)}"/>',
-        f'      <inertia ixx="{f(inertia[0, 0])}" ixy="{f(inertia[0, 1])}" ixz="{f(inertia[0, 2])}" '
-        f'iyy="{f(inertia[1, 1])}" iyz="{f(inertia[1, 2])}" izz="{f(inertia[2, 2])}"/>',
+        f'      <inertia ixx="{f(moments[0])}" ixy="0" ixz="0" iyy="{f(moments[1])}" iyz="0" izz="{f(moments[2])}"/>',
         "    </inertial>",
         "    <visual>",
         '      <origin xyz="0 0 0" rpy="0 0 0"/>',

@@ -49,6 +49,7 @@ from lxml import etree
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.errors import AssetError
 from gmpp_data.geometry.rotation import matrix_from_rot6d
 from gmpp_data.geometry.sampling import farthest_point_sampling
@@ -273,14 +274,8 @@ def _inertial(pieces: list[trimesh.Trimesh], density: float, min_mass: float):
             tensor, mass = tensor * (min_mass / mass), min_mass
     else:
         mass, com, tensor = min_mass, np.zeros(3), np.zeros((3, 3))
-    moments, axes = np.linalg.eigh(0.5 * (tensor + tensor.T))
-    if np.linalg.det(axes) < 0:
-        axes[:, 2] *= -1
-    moments = np.maximum(moments, 0.4 * mass * 0.005**2)
-    with warnings.catch_warnings():  # symmetric bodies: any principal axes do, gimbal lock is harmless
-        warnings.simplefilter("ignore", UserWarning)
-        rpy = Rotation.from_matrix(axes).as_euler("xyz")  # URDF rpy: fixed axes x, y, z
-    return float(mass), com, rpy, moments
+    moments, rpy = principal_axes(tensor)
+    return float(mass), com, rpy, np.maximum(moments, 0.4 * mass * 0.005**2)
 
 
 def _num(value) -> str:
