@@ -54,12 +54,16 @@ class ObjectSDF:
         )
         return (sample.reshape(-1) + outside).reshape(shape)
 
-    def normals(self, points: torch.Tensor) -> torch.Tensor:
-        """(..., 3) unit outward normals: the normalised gradient of the interpolated distance."""
+    def gradient(self, points: torch.Tensor) -> torch.Tensor:
+        """(..., 3) gradient of the interpolated distance (not differentiable itself)."""
         with torch.enable_grad():
             p = points.detach().requires_grad_(True)
             (gradient,) = torch.autograd.grad(self(p).sum(), p)
-        return torch.nn.functional.normalize(gradient, dim=-1)
+        return gradient
+
+    def normals(self, points: torch.Tensor) -> torch.Tensor:
+        """(..., 3) unit outward normals: the normalised gradient of the interpolated distance."""
+        return torch.nn.functional.normalize(self.gradient(points), dim=-1)
 
 
 def object_sdf(mesh_or_asset: trimesh.Trimesh | ObjectAsset, resolution: int = 64, padding: float = 0.04, cache: bool = True) -> ObjectSDF:
