@@ -120,54 +120,75 @@ class GraspDataset(Dataset):
         grasps = self._handle()[f"grasps/{hand_name}"]
         object_name = self.object_names[int(grasps["object_index"][row])]
         obj, hand = self._object(object_name), self._hand(hand_name)
-        contact_index = grasps["contact_index"][row].astype(np.int64)  # (N, P)
-        object_points, object_normals = obj["points"], obj["normals"]
-        keypoints = grasps["keypoints"][row]
-        gripper_points, gripper_normals = hand["points"], hand["normals"]
-        features = hand["node_features"].copy()
+        rotations = None
         if self.augment:
             rng = np.random.default_rng((self.seed, item))
-            rotate = random_rotation(rng).astype(np.float32)
-            object_points, object_normals, keypoints = object_points @ rotate.T, object_normals @ rotate.T, keypoints @ rotate.T
-            if self.augment_gripper:
-                rotate_g = random_rotation(rng).astype(np.float32)
-                gripper_points, gripper_normals = gripper_points @ rotate_g.T, gripper_normals @ rotate_g.T
-                for start in range(0, len(_HAND_FRAME_COLUMNS), 3):
-                    columns = _HAND_FRAME_COLUMNS[start:start + 3]
-                    features[:, columns] = features[:, columns] @ rotate_g.T
-                features[~hand["node_mask"]] = 0.0
+            rotations = (random_rotation(rng), random_rotation(rng) if self.augment_gripper else None)
+        sample = model_inputs(obj, hand, self.feature_columns, rotations)
+        contact_index = grasps["contact_index"][row].astype(np.int64)  # (N, P)
+        keypoints = grasps["keypoints"][row]
+        if rotations is not None:
+            keypoints = keypoints @ rotations[0].astype(np.float32).T
         top = contact_index[:, 0]
-        return {
-            "object_points": torch.as_tensor(np.ascontiguousarray(object_points, np.float32)),
-            "object_normals": torch.as_tensor(np.ascontiguousarray(object_normals, np.float32)),
-            "object_knn": torch.as_tensor(obj["knn"].astype(np.int64)),
-            "gripper_points": torch.as_tensor(np.ascontiguousarray(gripper_points, np.float32)),
-            "gripper_normals": torch.as_tensor(np.ascontiguousarray(gripper_normals, np.float32)),
-            "gripper_knn": torch.as_tensor(hand["knn"].astype(np.int64)),
-            "gripper_link_index": torch.as_tensor(hand["link_index"].astype(np.int64)),
-            "keypoint_point_index": torch.as_tensor(hand["keypoint_point_index"].astype(np.int64)),
-            "keypoint_node_index": torch.as_tensor(hand["keypoint_link"].astype(np.int64)),
-            "node_features": torch.as_tensor(features[:, self.feature_columns]),
-            "node_features_all": torch.as_tensor(features),
-            "adjacency": torch.as_tensor(hand["adjacency"].astype(np.float32)),
-            "node_mask": torch.as_tensor(hand["node_mask"]),
+        sample.update({
             "keypoints": torch.as_tensor(np.ascontiguousarray(keypoints, np.float32)),
             "contact_index": torch.as_tensor(contact_index),
             "contact_active": torch.as_tensor(grasps["contact_active"][row]),
             "top_contact": torch.as_tensor(top),
-            "top_contact_points": torch.as_tensor(np.ascontiguousarray(object_points[top], np.float32)),
+            "top_contact_points": sample["object_points"][torch.as_tensor(top)].clone(),
             "keypoint_distance": torch.as_tensor(grasps["keypoint_distance"][row]),
             "soft_contact": torch.as_tensor(grasps["soft_contact"][row].astype(np.float32) / 255.0),
             "q": torch.as_tensor(grasps["q"][row]),
             "hand": hand_name,
             "object": object_name,
             "row": row,
-        }
+        })
+        return sample
 
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_file"], state["_pid"], state["_static"] = None, None, {}
         return state
+
+
+def model_inputs(obj: dict, hand: dict, feature_columns: list[int], rotations: tuple | None = None) -> dict:
+    """The grasp-independent model inputs of one (object, hand) pair, as tensors.
+
+    Parameters
+    ----------
+    obj : {"points", "normals", "knn"} arrays of an object (as stored under objects/<name>)
+    hand : {"points", "normals", "knn", "link_index", "keypoint_link", "keypoint_point_index", "node_features",
+        "adjacency", "node_mask"} arrays of a hand (as stored under hands/<name>)
+    feature_columns : morphology columns returned as `node_features`
+    rotations : optional (object rotation, gripper rotation or None), (3, 3) each, for augmentation
+    """
+    object_points, object_normals = obj["points"], obj["normals"]
+    gripper_points, gripper_normals = hand["points"], hand["normals"]
+    features = np.array(hand["node_features"], dtype=np.float32, copy=True)
+    if rotations is not None:
+        rotate, rotate_g = (None if r is None else np.asarray(r, np.float32) for r in rotations)
+        object_points, object_normals = object_points @ rotate.T, object_normals @ rotate.T
+        if rotate_g is not None:
+            gripper_points, gripper_normals = gripper_points @ rotate_g.T, gripper_normals @ rotate_g.T
+            for start in range(0, len(_HAND_FRAME_COLUMNS), 3):
+                columns = _HAND_FRAME_COLUMNS[start:start + 3]
+                features[:, columns] = features[:, columns] @ rotate_g.T
+            features[~np.asarray(hand["node_mask"], bool)] = 0.0
+    return {
+        "object_points": torch.as_tensor(np.ascontiguousarray(object_points, np.float32)),
+        "object_normals": torch.as_tensor(np.ascontiguousarray(object_normals, np.float32)),
+        "object_knn": torch.as_tensor(np.asarray(obj["knn"]).astype(np.int64)),
+        "gripper_points": torch.as_tensor(np.ascontiguousarray(gripper_points, np.float32)),
+        "gripper_normals": torch.as_tensor(np.ascontiguousarray(gripper_normals, np.float32)),
+        "gripper_knn": torch.as_tensor(np.asarray(hand["knn"]).astype(np.int64)),
+        "gripper_link_index": torch.as_tensor(np.asarray(hand["link_index"]).astype(np.int64)),
+        "keypoint_point_index": torch.as_tensor(np.asarray(hand["keypoint_point_index"]).astype(np.int64)),
+        "keypoint_node_index": torch.as_tensor(np.asarray(hand["keypoint_link"]).astype(np.int64)),
+        "node_features": torch.as_tensor(features[:, feature_columns]),
+        "node_features_all": torch.as_tensor(features),
+        "adjacency": torch.as_tensor(np.asarray(hand["adjacency"]).astype(np.float32)),
+        "node_mask": torch.as_tensor(np.asarray(hand["node_mask"]).astype(bool)),
+    }
 
 
 def collate_grasps(items: list[dict]) -> dict:
