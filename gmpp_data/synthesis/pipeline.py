@@ -45,7 +45,7 @@ class ObjectResult:
     q: np.ndarray  # (kept, Q)
     tried: int
     passed_geometry: int
-    seconds: float
+    seconds: float  # CPU seconds of this process (optimisation and physics), not wall time
 
 
 PhysicsFilter = Callable[[str, np.ndarray, int], np.ndarray]
@@ -73,7 +73,7 @@ def synthesize_object(
     physics: PhysicsFilter | None = None, max_batches: int = 8, contacts_file: Path | None = None, on_batch=None,
 ) -> ObjectResult:
     """Anneal batches for one object until `per_object` grasps are kept (or `max_batches` are spent)."""
-    start = time.perf_counter()
+    start = time.process_time()
     asset = load_object(object_name, assets)
     sdf = object_sdf(asset)
     geometry = hand_geometry(hand, contacts_file=contacts_file, seed=config.seed)
@@ -94,7 +94,7 @@ def synthesize_object(
         if sum(len(k) for k in kept) >= per_object:
             break
     q = np.concatenate(kept)[:per_object] if kept else np.zeros((0, hand.q_dim))
-    return ObjectResult(object_name, q, tried, passed, time.perf_counter() - start)
+    return ObjectResult(object_name, q, tried, passed, time.process_time() - start)
 
 
 def _batch_seed(seed: int, object_name: str, batch: int) -> int:
