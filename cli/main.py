@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets, dataset, demo, simulate, synthesize
+from cli import assets, dataset, demo, simulate, synthesize, train, view, zoo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -19,6 +19,9 @@ app.command("info")(dataset.info)
 app.command("validate")(dataset.validate)
 app.command("simulate")(simulate.simulate)
 app.command("synthesize")(synthesize.synthesize)
+app.command("train")(train.train)
+app.add_typer(zoo.app, name="zoo")
+app.command("view")(view.view)
 
 
 def main() -> None:

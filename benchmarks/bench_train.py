@@ -1,0 +1,256 @@
+"""Training throughput (samples/s) and peak memory (RSS) of `geomatch` and `geomatchpp` at the paper
+configuration (S_O = 2048, S_G = 1000, k = 8, 512-d), against a faithful re-implementation of the
+reference's dense-adjacency GeoMatch (geomatch.md §3: sparse COO adjacencies turned dense, 2048 x 2048 per
+sample, at every graph convolution), for the same forward + backward + Adam step.
+
+    python benchmarks/bench_train.py                      # batches 1 4 16 64 (+ 32 for the GeoMatch++ target)
+    python benchmarks/bench_train.py --batches 4 --models geomatch "reference (dense)" --threads 1
+
+Rows: the dense reference; geomatch (fp32); geomatch low-memory (checkpoint_heads=16 and
+checkpoint_encoders: activations of the heads and the graph convolutions recomputed in backward); geomatch under CPU bf16 autocast (not comparable with the
+fp32 reference, shown because CPUs with AMX run it about twice as fast); geomatchpp (frozen encoders).
+
+Every (batch size, model) run is a fresh child process of this script, so its peak RSS is its own; the
+models alternate `--repeats` times per batch size and each keeps its fastest run (load on a shared machine
+drifts). Ratios are against the reference row of the same batch size. Batches are synthetic clouds of the right shapes with scipy kNN graphs, so no
+dataset is needed. Before timing, the dense baseline is checked to compute what `geomatch_reference`
+computes (same weights, outputs compared).
+
+Targets (issue #6): geomatch >= 3x the reference's samples/s at batch 64 and >= 1.5x at batch 4, with <= 1/4
+of its peak RSS at batch 64; a geomatchpp step at batch 32 within 6x of geomatch's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from gmpp_models import create_model, synthetic_batch
+from gmpp_models.losses import geomatch_loss
+
+
+# ------------------------------------------------------------------------------ the reference, densely
+class DenseGraphConvolution(nn.Module):
+    """The reference's layer: support = X W, output = adj.to_dense() @ support + b."""
+
+    def __init__(self, in_features: int, out_features: int):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(in_features, out_features))
+        self.bias = nn.Parameter(torch.empty(out_features))
+        bound = 1.0 / math.sqrt(out_features)
+        nn.init.uniform_(self.weight, -bound, bound)
+        nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x, adjacency):
+        return torch.matmul(adjacency.to_dense(), torch.matmul(x, self.weight)) + self.bias
+
+
+class DenseGCN(nn.Module):
+    def __init__(self, hidden: int = 256, num_hidden: int = 3, out: int = 512):
+        super().__init__()
+        self.gc0 = DenseGraphConvolution(3, hidden)
+        self.gc_layers = nn.ModuleList(DenseGraphConvolution(hidden, hidden) for _ in range(num_hidden))
+        self.out = nn.Linear(hidden, out)
+
+    def forward(self, x, adjacency):
+        x = F.relu(self.gc0(x, adjacency))
+        for layer in self.gc_layers:
+            x = F.relu(layer(x, adjacency))
+        x = self.out(x)
+        return x / torch.norm(x, dim=-1, keepdim=True)
+
+
+class DenseARModule(nn.Module):
+    """MLP(128 + 3n -> 256, 3 x 256, -> 1) on [obj_proj(p), robot_proj(node n), p - c_j stacked coordinate-major]."""
+
+    def __init__(self, n: int):
+        super().__init__()
+        self.n = n
+        self.layer0 = nn.Linear(128 + 3 * n, 256)
+        self.layers = nn.ModuleList(nn.Linear(256, 256) for _ in range(3))
+        self.out = nn.Linear(256, 1)
+
+    def forward(self, object_features, points, robot_features, previous):
+        count = points.shape[1]
+        robot = robot_features[:, self.n].unsqueeze(1).repeat(1, count, 1)  # the reference's node-n gather
+        differences = torch.stack([points - previous[:, i].unsqueeze(1) for i in range(self.n)], dim=-1).view(points.shape[0], count, -1)
+        x = F.relu(self.layer0(torch.cat([object_features, robot, differences], dim=-1)))
+        for layer in self.layers:
+            x = F.relu(layer(x))
+        return self.out(x)
+
+
+class DenseGeoMatch(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.object_encoder, self.gripper_encoder = DenseGCN(), DenseGCN()
+        self.object_proj = nn.Linear(512, 64, bias=False)
+        self.gripper_proj = nn.Linear(512, 64, bias=False)
+        self.heads = nn.ModuleList(DenseARModule(n) for n in range(1, 6))
+
+    def forward(self, batch):
+        points = batch["object_points"]
+        object_embedding = self.object_encoder(points, batch["object_adjacency"])
+        gripper_embedding = self.gripper_encoder(batch["gripper_points"], batch["gripper_adjacency"])
+        index = batch["keypoint_point_index"].unsqueeze(-1).expand(-1, -1, 512)
+        contact = torch.matmul(object_embedding, gripper_embedding.gather(1, index).transpose(2, 1))
+        object_features, robot_features = self.object_proj(object_embedding), self.gripper_proj(gripper_embedding)
+        ar = torch.cat([head(object_features, points, robot_features, batch["top_contact_points"]) for head in self.heads], dim=-1)
+        return {"contact_logits": contact, "ar_logits": ar}
+
+
+def sparse_adjacency(knn: torch.Tensor) -> torch.Tensor:
+    """(B, S, k) -> (B, S, S) sparse COO D^-1 (A + I), as the reference's data loader delivers it."""
+    batch, count, k = knn.shape
+    blocks = []
+    for b in range(batch):
+        a = torch.zeros(count, count)
+        rows = torch.arange(count).repeat_interleave(k)
+        a[rows, knn[b].reshape(-1)] = 1.0
+        a += torch.eye(count)
+        a = torch.maximum(a.clamp(max=1), a.clamp(max=1).t()) + torch.eye(count)
+        blocks.append((a / a.sum(1, keepdim=True)).to_sparse())
+    return torch.stack(blocks).coalesce()
+
+
+def reference_batch(batch: dict) -> dict:
+    return {**batch, "object_adjacency": sparse_adjacency(batch["object_knn"]), "gripper_adjacency": sparse_adjacency(batch["gripper_knn"])}
+
+
+def check_baseline_matches_geomatch_reference() -> float:
+    """Max |output difference| between the dense baseline and gmpp's geomatch_reference with the same weights."""
+    torch.manual_seed(0)
+    dense, ours = DenseGeoMatch(), create_model("geomatch_reference")
+    state = {}
+    for name, value in dense.state_dict().items():
+        state[name.replace("heads.", "ar_heads.heads.")] = value
+    for n, head in enumerate(dense.heads, start=1):  # coordinate-major differences -> contact-major
+        weight = head.layer0.weight
+        order = [128 + c * n + i for i in range(n) for c in range(3)]
+        state[f"ar_heads.heads.{n - 1}.layer0.weight"] = torch.cat([weight[:, :128], weight[:, order]], dim=1)
+    ours.load_state_dict(state)
+    batch = synthetic_batch(1, 2048, 1000, seed=1)
+    with torch.no_grad():
+        a, b = dense(reference_batch(batch)), ours(batch)
+    return max((a[k] - b[k]).abs().max().item() for k in ("contact_logits", "ar_logits"))
+
+
+# ------------------------------------------------------------------------------ timing one configuration
+# benchmark rows: (registered model or the dense reference, config overrides, autocast precision)
+VARIANTS = {
+    "reference (dense)": ("reference", {}, "fp32"),
+    "geomatch": ("geomatch", {}, "fp32"),
+    "geomatch low-memory": ("geomatch", {"checkpoint_heads": 16, "checkpoint_encoders": True}, "fp32"),
+    "geomatch bf16": ("geomatch", {}, "bf16"),
+    "geomatchpp": ("geomatchpp", {}, "fp32"),
+}
+
+
+def peak_rss_gb() -> float:
+    with open("/proc/self/status") as handle:
+        for line in handle:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1e6
+    return float("nan")
+
+
+def time_steps(kind: str, batch_size: int, steps: int) -> dict:
+    """Seconds per forward + backward + clip + Adam step (after one warm-up step) and the peak RSS."""
+    name, overrides, precision = VARIANTS[kind]
+    torch.manual_seed(0)
+    batch = synthetic_batch(batch_size, 2048, 1000, knn=8, seed=batch_size)
+    if name == "reference":
+        model, batch = DenseGeoMatch(), reference_batch(batch)
+    else:
+        model = create_model(name, **overrides)
+    model.train()
+    parameters = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.Adam(parameters, lr=1e-4, betas=(0.9, 0.99))
+
+    def step():
+        optimizer.zero_grad(set_to_none=True)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
+            outputs = model(batch)
+        loss = geomatch_loss(outputs, batch)
+        loss.backward()
+        torch.nn.utils.clip_grad_value_(parameters, 1.0)
+        optimizer.step()
+
+    step()
+    started = time.perf_counter()
+    for _ in range(steps):
+        step()
+    seconds = (time.perf_counter() - started) / steps
+    return {"model": kind, "batch": batch_size, "s_per_step": seconds, "peak_rss_gb": peak_rss_gb()}
+
+
+def child(batch_size: int, kind: str, steps: int) -> None:
+    print("RESULT " + json.dumps(time_steps(kind, batch_size, steps)), flush=True)
+
+
+def run_child(batch_size: int, kind: str, args) -> dict | None:
+    command = [sys.executable, __file__, "--child", str(batch_size), "--steps", str(args.steps), "--threads", str(args.threads), "--models", kind]
+    output = subprocess.run(command, capture_output=True, text=True, check=False)
+    lines = [line for line in output.stdout.splitlines() if line.startswith("RESULT ")]
+    if output.returncode or not lines:
+        print(f"batch {batch_size} {kind}: child failed ({output.returncode}): {output.stderr.strip().splitlines()[-1:]}", flush=True)
+        return None
+    return json.loads(lines[-1][len("RESULT "):])
+
+
+# ------------------------------------------------------------------------------ driver
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--batches", type=int, nargs="+", default=[1, 4, 16, 64])
+    parser.add_argument("--pp-batch", type=int, default=32, help="extra batch size for the GeoMatch++ vs GeoMatch target (0: none)")
+    parser.add_argument("--models", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), help="rows to run")
+    parser.add_argument("--steps", type=int, default=1, help="timed steps per run (after one warm-up step)")
+    parser.add_argument("--repeats", type=int, default=2, help="alternating runs per model; the fastest is kept")
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    if args.child is not None:
+        child(args.child, args.models[0], args.steps)
+        return
+
+    print(f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f} "
+          f"(other work on the machine makes timings noisy; each model keeps its fastest of {args.repeats} alternating runs)")
+    print(f"dense baseline vs gmpp geomatch_reference, same weights: max |output difference| {check_baseline_matches_geomatch_reference():.1e}")
+    plan = [(b, args.models) for b in args.batches]
+    if args.pp_batch and args.pp_batch not in args.batches:
+        plan.append((args.pp_batch, [m for m in ("geomatch", "geomatchpp") if m in args.models]))
+    results = []
+    print(f"{'batch':>5}  {'model':24s} {'s/step':>8} {'samples/s':>9} {'peak RSS':>9}  ratios")
+    for batch_size, models in sorted(plan):
+        by: dict[str, dict] = {}
+        for _ in range(args.repeats):  # alternate the models: load on a shared machine drifts
+            for kind in models:
+                row = run_child(batch_size, kind, args)
+                if row and (kind not in by or row["s_per_step"] < by[kind]["s_per_step"]):
+                    by[kind] = row
+        rows = [{**r, "samples_per_s": r["batch"] / r["s_per_step"]} for r in by.values()]
+        by = {r["model"]: r for r in rows}
+        results += rows
+        for r in rows:
+            ratios = []
+            if "reference (dense)" in by and r["model"] != "reference (dense)":
+                ref = by["reference (dense)"]
+                ratios.append(f"{r['samples_per_s'] / ref['samples_per_s']:.2f}x reference samples/s, {r['peak_rss_gb'] / ref['peak_rss_gb']:.2f}x its RSS")
+            if r["model"] == "geomatchpp" and "geomatch" in by:
+                ratios.append(f"step {r['s_per_step'] / by['geomatch']['s_per_step']:.2f}x geomatch's")
+            print(f"{batch_size:5d}  {r['model']:24s} {r['s_per_step']:8.3f} {r['samples_per_s']:9.2f} {r['peak_rss_gb']:6.2f} GB  {'; '.join(ratios)}", flush=True)
+    print("JSON " + json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()

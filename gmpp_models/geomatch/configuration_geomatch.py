@@ -1,0 +1,34 @@
+"""GeoMatch's configuration (Attarian et al., CoRL 2023; geomatch.md §3-§5) and its registered variants."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from gmpp_models.configuration import GraspModelConfig
+from gmpp_models.registry import register_family, register_variant
+
+
+@dataclass
+class GeoMatchConfig(GraspModelConfig):
+    """GeoMatch as its code: object and gripper GCNs (3 -> 256, 3 x 256 -> 256, Linear 256 -> 512),
+    L2-normalised embeddings, cosine contact logits, bias-free 512 -> 64 projections, N-1 AR heads with
+    input 128 + 3n, teacher forcing; Adam 1e-4, betas (0.9, 0.99), 200 epochs, batch 64, grad-value clip 1.
+
+    Args (beyond GraspModelConfig):
+        reference_gather_bug: condition head n on gripper *node n* (a random surface point), as the reference
+            code does (geomatch.md §3.3), instead of the node of keypoint n. For parity runs only.
+    """
+
+    model_type = "geomatch"
+
+    reference_gather_bug: bool = False
+
+    def validate(self) -> None:
+        super().validate()
+        if not isinstance(self.reference_gather_bug, bool):
+            self._fail(f"reference_gather_bug must be true or false, got {self.reference_gather_bug!r}")
+
+
+register_family(GeoMatchConfig, "gmpp_models.geomatch.modeling_geomatch:GeoMatch")
+register_variant("geomatch", "geomatch", "GeoMatch as its code, with the keypoint gather fixed (A15: the encoders GeoMatch++ freezes)")
+register_variant("geomatch_reference", "geomatch", "GeoMatch with the reference's node-n gather bug (parity runs)", reference_gather_bug=True)

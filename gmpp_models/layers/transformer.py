@@ -1,0 +1,121 @@
+"""DCP's transformer (Wang & Solomon 2019, WangYueFt/dcp model.py), with torch's fused attention.
+
+DCP's `Transformer` embeds a cloud X conditioned on another cloud Y: an encoder runs self-attention over Y,
+and a decoder runs self-attention over X, cross-attention from X to the encoded Y, and a feed-forward layer.
+Every sub-layer is pre-LayerNorm, `x + sublayer(LN(x))`, and the encoder and the decoder each end with a
+LayerNorm. Attention projections have biases; the feed-forward is Linear-ReLU-Linear; there is no dropout.
+
+Differences from DCP's code, none of which changes what the block computes beyond rounding:
+- attention is `torch.nn.functional.scaled_dot_product_attention` (fused; flash or memory-efficient kernels);
+- key-padding masks (True = a real token) replace DCP's unused `mask` argument;
+- LayerNorm is torch's (x - mean) / sqrt(var + eps) instead of DCP's (x - mean) / (std_unbiased + eps): a
+  relative scale difference of 1/(2d) (0.1 % at d = 512) that the learnable gain absorbs;
+- queries and keys may have different widths (`key_dim`), which only the channel-token reading (A1b) needs.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class Attention(nn.Module):
+    """Multi-head attention with biased q/k/v/out projections (DCP's `MultiHeadedAttention`).
+
+    `dim` is the query (and output) width, `key_dim` the width of the key/value tokens (default `dim`).
+    """
+
+    def __init__(self, dim: int, num_heads: int, key_dim: int | None = None):
+        super().__init__()
+        if dim % num_heads:
+            raise ValueError(f"attention width {dim} is not divisible by {num_heads} heads")
+        key_dim = dim if key_dim is None else key_dim
+        self.num_heads = num_heads
+        self.query = nn.Linear(dim, dim)
+        self.key = nn.Linear(key_dim, dim)
+        self.value = nn.Linear(key_dim, dim)
+        self.out = nn.Linear(dim, dim)
+
+    def forward(self, x: torch.Tensor, context: torch.Tensor, key_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """x (B, Lq, dim) attends to context (B, Lk, key_dim); key_mask (B, Lk) bool, True = attend."""
+        batch, length, dim = x.shape
+        heads = self.num_heads
+
+        def split(t: torch.Tensor) -> torch.Tensor:
+            return t.view(batch, -1, heads, dim // heads).transpose(1, 2)
+
+        q, k, v = split(self.query(x)), split(self.key(context)), split(self.value(context))
+        mask = None if key_mask is None else key_mask.bool()[:, None, None, :]
+        out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
+        return self.out(out.transpose(1, 2).reshape(batch, length, dim))
+
+
+class FeedForward(nn.Module):
+    """Linear(dim, ff) - ReLU - Linear(ff, dim) (DCP's `PositionwiseFeedForward`, no dropout)."""
+
+    def __init__(self, dim: int, ff_dim: int):
+        super().__init__()
+        self.w_1 = nn.Linear(dim, ff_dim)
+        self.w_2 = nn.Linear(ff_dim, dim)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.w_2(F.relu(self.w_1(x)))
+
+
+class EncoderLayer(nn.Module):
+    """x + SelfAttention(LN(x)), then x + FF(LN(x))."""
+
+    def __init__(self, dim: int, num_heads: int, ff_dim: int):
+        super().__init__()
+        self.norm_attention, self.attention = nn.LayerNorm(dim, eps=1e-6), Attention(dim, num_heads)
+        self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
+
+    def forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+        h = self.norm_attention(x)
+        x = x + self.attention(h, h, mask)
+        return x + self.feed_forward(self.norm_ff(x))
+
+
+class DecoderLayer(nn.Module):
+    """x + SelfAttention(LN(x)), x + CrossAttention(LN(x), memory), x + FF(LN(x))."""
+
+    def __init__(self, dim: int, num_heads: int, ff_dim: int, memory_dim: int):
+        super().__init__()
+        self.norm_self, self.self_attention = nn.LayerNorm(dim, eps=1e-6), Attention(dim, num_heads)
+        self.norm_cross, self.cross_attention = nn.LayerNorm(dim, eps=1e-6), Attention(dim, num_heads, memory_dim)
+        self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
+
+    def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None) -> torch.Tensor:
+        h = self.norm_self(x)
+        x = x + self.self_attention(h, h, x_mask)
+        x = x + self.cross_attention(self.norm_cross(x), memory, memory_mask)
+        return x + self.feed_forward(self.norm_ff(x))
+
+
+class Transformer(nn.Module):
+    """T(X, Y): the embedding of X conditioned on Y (DCP's `model(tgt=Y as source, X as target)`).
+
+    Args:
+        dim: width of the X tokens (decoder).
+        context_dim: width of the Y tokens (encoder); equal to `dim` when tokens are points or nodes (A1a).
+        num_heads, ff_dim, num_blocks: DCP's 4, 1024 and 1 in the paper.
+    """
+
+    def __init__(self, dim: int, num_heads: int, ff_dim: int, num_blocks: int = 1, context_dim: int | None = None):
+        super().__init__()
+        context_dim = dim if context_dim is None else context_dim
+        self.encoder = nn.ModuleList(EncoderLayer(context_dim, num_heads, ff_dim) for _ in range(num_blocks))
+        self.encoder_norm = nn.LayerNorm(context_dim, eps=1e-6)
+        self.decoder = nn.ModuleList(DecoderLayer(dim, num_heads, ff_dim, context_dim) for _ in range(num_blocks))
+        self.decoder_norm = nn.LayerNorm(dim, eps=1e-6)
+
+    def forward(self, x: torch.Tensor, y: torch.Tensor, x_mask: torch.Tensor | None = None, y_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """x (B, Lx, dim), y (B, Ly, context_dim), masks (B, L) bool (True = real token) -> (B, Lx, dim)."""
+        memory = y
+        for layer in self.encoder:
+            memory = layer(memory, y_mask)
+        memory = self.encoder_norm(memory)
+        for layer in self.decoder:
+            x = layer(x, memory, x_mask, y_mask)
+        return self.decoder_norm(x)
