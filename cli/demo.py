@@ -1,45 +1,36 @@
-"""`gmpp demo`: the main job, offline, on the embedded default (procedural hands, primitive objects).
-
-For now it exports the asset layer (hands: rest-pose clouds, keypoints, morphology graphs; objects: point
-clouds, statistics, convex decompositions); it grows into preprocess -> train -> generate -> simulate.
+"""`gmpp demo`: the main job, offline, on the embedded default: the shipped grasps of three procedural hands
+are preprocessed, a small GeoMatch++ is trained with each hand held out in turn, grasps are generated for the
+held-out hand on unseen objects and simulated, against random contacts (gmpp_models/experiments/demo.py).
 
 Example:
-    gmpp demo --out demo-out
+    gmpp demo --out demo-out          # run again to resume; rm -rf demo-out to start over
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from cli.common import console, handles_errors
+from cli.experiment import print_report, train_progress
 
 
 @handles_errors
 def demo(
-    out: Path = typer.Option(Path("demo-out"), "--out", help="Output folder."),
-    seed: int = typer.Option(0, "--seed", help="Seeds every sample."),
+    out: Path = typer.Option(Path("demo-out"), "--out", help="Output folder (demo.h5, train/, eval/)."),
+    seed: int = typer.Option(0, "--seed", help="Seeds preprocessing and training."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for preprocessing and simulation."),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Training epochs per model (default: the demo recipe's)."),
 ):
-    """Run the pipeline that exists on the embedded default, offline."""
-    from gmpp_data.embedded import EMBEDDED_HANDS, EMBEDDED_OBJECTS, ExportSettings, export_embedded_assets
+    """Preprocess -> train (each hand held out) -> generate -> simulate on the embedded default; print the table."""
+    from gmpp_models.experiments.demo import run_demo
 
-    total = len(EMBEDDED_HANDS) + len(EMBEDDED_OBJECTS)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"))
-    with Progress(*columns, console=console) as progress:
-        task = progress.add_task("embedded assets", total=total, item="")
-        summary = export_embedded_assets(out, ExportSettings(seed=seed), on_item=lambda name: progress.update(task, advance=1, item=name))
-    _table("hands", summary["hands"])
-    _table("objects", summary["objects"])
-    console.print(f"wrote {out}/assets.json, hands/ and objects/")
-
-
-def _table(title: str, rows: list[dict]) -> None:
-    table = Table(title=title)
-    for key in rows[0]:
-        table.add_column(key, justify="left" if isinstance(rows[0][key], str) else "right")
-    for row in rows:
-        table.add_row(*(f"{v:.1f}" if isinstance(v, float) else str(v) for v in row.values()))
-    console.print(table)
+    progress, callbacks = train_progress()
+    with progress:
+        task = progress.add_task("demo", total=None, item="")
+        report = run_demo(out, seed, workers, epochs, on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=callbacks,
+                          on_grasp=lambda: progress.update(task, advance=1))
+    print_report(report, out)
+    console.print("the rows: a small GeoMatch++ for each held-out hand vs random contacts, same IK and simulator")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from cli import assets, dataset, demo, simulate, synthesize, train, view, zoo
+from cli import assets, dataset, demo, experiment, generate, simulate, synthesize, train, view, zoo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -21,7 +21,10 @@ app.command("simulate")(simulate.simulate)
 app.command("synthesize")(synthesize.synthesize)
 app.command("train")(train.train)
 app.add_typer(zoo.app, name="zoo")
+app.command("generate")(generate.generate)
+app.command("eval")(generate.evaluate)
 app.command("view")(view.view)
+app.add_typer(experiment.app, name="experiment")
 
 
 def main() -> None:

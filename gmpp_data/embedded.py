@@ -26,9 +26,10 @@ EMBEDDED_OBJECTS = tuple(f"primitive+{name}" for name in PRIMITIVE_OBJECTS) + ("
 EMBEDDED_DATA = Path(__file__).parent / "embedded_data"
 EMBEDDED_GRASPS = EMBEDDED_DATA / "MultiDex"
 
-# The recipe of the shipped grasps: household-scale objects every embedded hand can reach around.
+# The recipe of the shipped grasps: household-scale objects and three procedural hands of 2, 3 and 4 fingers
+# (about 20 CPU minutes per hand; the other embedded hands are left to `gmpp synthesize` to keep the rebuild short).
 RECIPE = {
-    "hands": list(EMBEDDED_HANDS),
+    "hands": ["proc_pinch2", "proc_tri3", "proc_quad4"],
     "objects": [
         "primitive+box_small", "primitive+box_medium", "primitive+can", "primitive+ball", "primitive+small_ball",
         "primitive+capsule", "primitive+ring", "primitive+cone", "primitive+handle", "primitive+marker", "pybullet+duck",

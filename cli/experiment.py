@@ -1,0 +1,110 @@
+"""`gmpp experiment`: the paper's comparisons as recipes (train every row, evaluate, write the table).
+
+Examples:
+    gmpp experiment list
+    gmpp experiment show out_of_domain
+    gmpp experiment run out_of_domain --data multidex.h5 --assets DATA --scale paper --out runs/ood
+    gmpp experiment run ablation_encoders --data demo-out/demo.h5 --scale small --out runs/abl
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from cli.common import console, handles_errors, print_json
+
+app = typer.Typer(help="The paper's comparisons as recipes: train every row, evaluate, write the table.", no_args_is_help=True)
+
+
+@app.command("list")
+@handles_errors
+def list_experiments():
+    """The shipped recipes."""
+    from gmpp_models.experiments import list_recipes, load_recipe
+
+    table = Table(title="experiment recipes")
+    for column in ("name", "split", "rows", "scales", "description"):
+        table.add_column(column)
+    for name in list_recipes():
+        recipe = load_recipe(name)
+        table.add_row(name, recipe.split, ", ".join(r.label for r in recipe.rows) + ("; " + ", ".join(recipe.baselines) if recipe.baselines else ""),
+                      ", ".join(recipe.scales), recipe.description)
+    console.print(table)
+
+
+@app.command("show")
+@handles_errors
+def show(name: str = typer.Argument(..., help="Recipe name or YAML file."),
+         data: Optional[Path] = typer.Option(None, "--data", help="Also print the training commands for this dataset."),
+         scale: str = typer.Option("paper", "--scale", help="Scale of the printed commands.")):
+    """A recipe, and with --data the `gmpp train` runs it makes."""
+    from gmpp_models.experiments import load_recipe, training_plan
+
+    recipe = load_recipe(name)
+    console.print(Path(recipe.source).read_text(), markup=False, highlight=False)
+    if data is not None:
+        for item in training_plan(recipe, data, Path("runs") / recipe.name, scale):
+            c = item["config"]
+            init = f" --init-encoders {c.init_encoders}" if c.init_encoders else ""
+            extra = "".join(f" --{k.replace('_', '-')} {getattr(c, k)}" for k in ("epochs", "batch_size", "lr") if getattr(c, k) is not None)
+            console.print(f"gmpp train --data {data} --model {c.model} --split {c.split}{init}{extra} --out {c.out}", markup=False, highlight=False)
+
+
+def train_progress():
+    """A rich progress display and TrainCallbacks that drive it (one bar per training run, one for grasps)."""
+    from gmpp_models.training import TrainCallbacks
+
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
+                        console=console, transient=False)
+    state = {"task": None}
+
+    def on_start(summary):
+        state["task"] = progress.add_task(f"train {summary['model']}", total=summary["epochs"], completed=summary.get("resumed_from") or 0, item="")
+
+    def on_epoch_end(row):
+        loss = row.get("train_loss", row.get("loss"))
+        progress.update(state["task"], advance=1, item=f"loss {loss:.3f}" if isinstance(loss, float) else "")
+
+    return progress, TrainCallbacks(on_start=on_start, on_epoch_end=on_epoch_end)
+
+
+def print_report(report: dict, out: Path) -> None:
+    from gmpp_models.evaluation.tables import markdown_table
+
+    console.print(markdown_table(report), markup=False, highlight=False)
+    console.print(f"wrote {out}/eval: report.json, table.md, table.csv, table.png")
+
+
+@app.command("run")
+@handles_errors
+def run(
+    name: str = typer.Argument(..., help="Recipe name (gmpp experiment list) or YAML file."),
+    data: Path = typer.Option(..., "--data", help="Dataset .h5 (gmpp preprocess) with the recipe's hands."),
+    out: Path = typer.Option(..., "--out", help="Run folder: train/<split>/<row>/ and eval/. Run again to resume."),
+    scale: str = typer.Option("small", "--scale", help="small (CPU: _small models, short training) or paper."),
+    assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="Evaluation seeds (default: the recipe's)."),
+    epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Override the scale's epochs."),
+    seed: int = typer.Option(0, "--seed", help="Training seed."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Simulation worker processes."),
+    json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+):
+    """Train every row of a recipe (reusing finished runs), evaluate with its baselines, print the table."""
+    from gmpp_models.experiments import load_recipe, run_experiment
+
+    recipe = load_recipe(name)
+    progress, callbacks = train_progress()
+    with progress:
+        grasps = progress.add_task("simulate", total=None, item="")
+        report = run_experiment(recipe, data, out, scale, assets, seed, seeds, epochs, workers,
+                                on_stage=lambda stage: progress.update(grasps, item=stage), train_callbacks=callbacks,
+                                on_grasp=lambda: progress.update(grasps, advance=1))
+    if json:
+        print_json(report)
+        return
+    print_report(report, out)

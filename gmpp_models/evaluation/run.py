@@ -1,0 +1,199 @@
+"""The paper's evaluation: generate grasps for held-out hands on unseen objects, simulate them, count.
+
+    methods = [Method.from_model(model), Method.baseline("random", ["shadowhand"], objects)]
+    report = evaluate(methods, DatasetInputs("data.h5"), assets, "gendexgrasp", GenerationConfig(), seeds=[0, 1, 2], out=Path("eval"))
+
+Per method, seed and hand: the generated grasps (MultiDex .pt and its .generation.json) and the simulation
+results (.json) lie under `out/<method>/seed_<s>/`; a finished (method, seed) whose settings match is read back
+instead of recomputed, so an interrupted evaluation resumes. The report (`report.json`) holds per-hand counts,
+success rates with 95 % Wilson intervals (pooled over seeds), the spread over seeds and diversity.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from gmpp_data.errors import GmppError
+from gmpp_models.evaluation.stats import wilson_interval
+from gmpp_models.generation.generate import GenerationConfig, generate_grasps, with_seed, write_generated
+
+REPORT_FORMAT = "gmpp-eval"
+
+
+@dataclass
+class Method:
+    """One row of the table: per hand, the contact source that grasps with it (a trained model, or "random"),
+    and the objects. The paper's rows join one model per held-out hand (`merge_methods`)."""
+
+    label: str
+    sources: dict[str, object]
+    objects: list[str]
+    checkpoints: dict[str, str | None] = field(default_factory=dict)
+
+    @property
+    def hands(self) -> list[str]:
+        return list(self.sources)
+
+    @classmethod
+    def from_model(cls, model, label: str | None = None, hands: Sequence[str] | None = None, objects: Sequence[str] | None = None,
+                   checkpoint: str | None = None) -> Method:
+        """The paper's setting by default: the hands the model's split held out (all its hands for an object
+        split) and that split's test objects."""
+        data = model.data or {}
+        hands = list(hands or data.get("held_out_hands") or data.get("train_hands") or [])
+        objects = list(objects or data.get("test_objects") or [])
+        label = label or model.variant or type(model).__name__
+        if not hands or not objects:
+            raise GmppError(f"model {label}: records no held-out hands / test objects (an untrained model?); pass --hand and --objects")
+        return cls(label, {hand: model for hand in hands}, objects, {hand: checkpoint for hand in hands})
+
+    @classmethod
+    def baseline(cls, name: str, hands: Sequence[str], objects: Sequence[str]) -> Method:
+        return cls(name, {hand: name for hand in hands}, list(objects))
+
+
+def merge_methods(methods: Sequence[Method]) -> list[Method]:
+    """Join methods of the same label (e.g. three GeoMatch models, each with its own held-out hand) into one row;
+    a hand may come from one of them only, and all must use the same objects."""
+    merged: dict[str, Method] = {}
+    for method in methods:
+        row = merged.get(method.label)
+        if row is None:
+            merged[method.label] = Method(method.label, dict(method.sources), list(method.objects), dict(method.checkpoints))
+            continue
+        twice = sorted(set(row.sources) & set(method.sources))
+        if twice:
+            raise GmppError(f"row '{method.label}': hand {twice[0]} comes from two models")
+        if sorted(row.objects) != sorted(method.objects):
+            raise GmppError(f"row '{method.label}': its models are tested on different objects ({row.objects} vs {method.objects})")
+        row.sources.update(method.sources)
+        row.checkpoints.update(method.checkpoints)
+    return list(merged.values())
+
+
+def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: str, generation: GenerationConfig, seeds: Sequence[int],
+             out: Path, workers: int = 1, on_stage: Callable[[str], None] | None = None,
+             on_grasp: Callable[[], None] | None = None, about: dict | None = None) -> dict:
+    """Run every method under every seed and write `out/report.json` (with `about`, e.g. the experiment that
+    asked for it); returns the report."""
+    from gmpp_data.paths import atomic_write
+    from gmpp_data.simulation import load_protocol
+
+    methods = merge_methods(methods)
+    if not methods:
+        raise GmppError("nothing to evaluate")
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise GmppError("at least one seed")
+    protocol_spec = load_protocol(protocol)
+    out = Path(out)
+    rows = []
+    for method in methods:
+        per_seed = []
+        for seed in seeds:
+            if on_stage:
+                on_stage(f"{method.label} seed {seed}")
+            per_seed.append(_run_one(method, inputs, assets, protocol, protocol_spec, with_seed(generation, seed), seed, out, workers, on_grasp))
+        rows.append(_method_row(method, per_seed))
+    report = {
+        "format": REPORT_FORMAT, "protocol": protocol_spec.name, "protocol_sha256": protocol_spec.sha256,
+        "ik_preset": generation.ik.preset, "generation": generation.to_dict(), "seeds": seeds,
+        "grasps_per_pair": len(generation.ranks), "methods": rows, **({"experiment": about} if about else {}),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write(out / "report.json", (json.dumps(report, indent=1, allow_nan=False) + "\n").encode())
+    return report
+
+
+def _settings_key(method: Method, protocol: str, protocol_sha: str, generation: GenerationConfig, seed: int, inputs) -> str:
+    sources = {hand: _source_identity(source) for hand, source in method.sources.items()}
+    text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocol, "protocol_sha256": protocol_sha,
+                       "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _source_identity(source) -> object:
+    if isinstance(source, str):
+        return source
+    weights = hashlib.sha256(b"".join(p.detach().cpu().numpy().tobytes() for p in source.state_dict().values())).hexdigest()
+    return {"variant": source.variant, "weights": weights}
+
+
+def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, generation: GenerationConfig, seed: int, out: Path,
+             workers: int, on_grasp) -> dict:
+    """Generate and simulate one (method, seed); resumes from a matching finished run."""
+    from gmpp_data.paths import atomic_write
+    from gmpp_data.simulation import evaluate_grasp_file
+    from gmpp_data.simulation.results import write_results
+
+    folder = out / safe_name(method.label) / f"seed_{seed}"
+    done = folder / "done.json"
+    key = _settings_key(method, protocol, protocol_spec.sha256, generation, seed, inputs)
+    if done.is_file():
+        record = json.loads(done.read_text())
+        if record.get("key") == key:
+            return record["summary"]
+    generated = [generate_grasps(source, hand, method.objects, inputs, generation, assets) for hand, source in method.sources.items()]
+    grasps = folder / "grasps.pt"
+    write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
+    results, _ = evaluate_grasp_file(grasps, assets, protocol_spec, seed=seed, workers=workers,
+                                     on_result=(lambda record: on_grasp()) if on_grasp else None)
+    write_results(folder / "results.json", results)
+    summary = {"seed": seed, "hands": {}}
+    for block in generated:
+        counts = results["counts"]["per_hand"].get(block.hand, {"grasps": 0, "succeeded": 0})
+        diversity = results["diversity"].get(block.hand, {})
+        summary["hands"][block.hand] = {
+            "grasps": counts["grasps"], "succeeded": counts["succeeded"],
+            "joint_std": diversity.get("joint_std"), "dro_std": diversity.get("dro_std"),
+            "ik": block.summary(),
+        }
+    atomic_write(done, (json.dumps({"key": key, "summary": summary}, indent=1) + "\n").encode())
+    return summary
+
+
+def _method_row(method: Method, per_seed: list[dict]) -> dict:
+    """Per hand: pooled counts and Wilson interval, the per-seed rates and their spread, mean diversity; and the
+    mean over hands (the paper's 'mean' column)."""
+    hands = {}
+    for hand in method.hands:
+        runs = [s["hands"][hand] for s in per_seed]
+        grasps, succeeded = sum(r["grasps"] for r in runs), sum(r["succeeded"] for r in runs)
+        rates = [r["succeeded"] / r["grasps"] for r in runs if r["grasps"]]
+        low, high = wilson_interval(succeeded, grasps)
+        hands[hand] = {
+            "grasps": grasps, "succeeded": succeeded, "success": succeeded / grasps if grasps else None,
+            "wilson95": [low, high], "per_seed": rates, "seed_std": float(np.std(rates, ddof=1)) if len(rates) > 1 else None,
+            "joint_std": _mean([r["joint_std"] for r in runs]), "dro_std": _mean([r["dro_std"] for r in runs]),
+            "ik_under_2mm": _mean([r["ik"]["ik_under_2mm"] for r in runs]),
+            "seconds_per_grasp": {k: _mean([r["ik"]["seconds_per_grasp"][k] for r in runs]) for k in ("contacts", "ik")},
+        }
+    per_seed_mean = [float(np.mean([s["hands"][h]["succeeded"] / s["hands"][h]["grasps"] for h in method.hands if s["hands"][h]["grasps"]]))
+                     for s in per_seed if any(s["hands"][h]["grasps"] for h in method.hands)]
+    mean = {
+        "success": _mean([hands[h]["success"] for h in method.hands]),
+        "per_seed": per_seed_mean, "seed_std": float(np.std(per_seed_mean, ddof=1)) if len(per_seed_mean) > 1 else None,
+        "grasps": sum(hands[h]["grasps"] for h in method.hands),
+        "joint_std": _mean([hands[h]["joint_std"] for h in method.hands]), "dro_std": _mean([hands[h]["dro_std"] for h in method.hands]),
+    }
+    total = sum(hands[h]["succeeded"] for h in method.hands)
+    mean["wilson95"] = list(wilson_interval(total, mean["grasps"]))
+    sources = {hand: source if isinstance(source, str) else source.variant for hand, source in method.sources.items()}
+    return {"label": method.label, "checkpoints": method.checkpoints, "sources": sources,
+            "hands": hands, "objects": method.objects, "mean": mean}
+
+
+def _mean(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def safe_name(label: str) -> str:
+    """A label as a folder name."""
+    return "".join(c if c.isalnum() or c in "-_.+" else "_" for c in label)

@@ -1,0 +1,13 @@
+name: in_domain
+description: GeoMatch vs GeoMatch++ trained on every hand, tested on unseen objects (split 'objects').
+paper: GeoMatch++ in-domain comparison (all five hands seen in training)
+split: objects
+hands: all
+rows:
+  - {label: GeoMatch, model: geomatch}
+  - {label: GeoMatch++, model: geomatchpp, init_encoders: GeoMatch}
+baselines: [random]
+eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
+scales:
+  paper: {}
+  small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005}

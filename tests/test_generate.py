@@ -1,0 +1,257 @@
+"""Grasp generation and the evaluation table: contacts -> IK -> MultiDex grasps, simulated and counted."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+from grasp_fixtures import write_fixture
+from scipy.optimize import brentq
+from typer.testing import CliRunner
+
+from cli.main import app
+from gmpp_data.dataset import PreprocessConfig, preprocess
+from gmpp_data.errors import GmppError
+from gmpp_data.geometry.rotation import matrix_from_rot6d
+from gmpp_data.hands import load_hand
+from gmpp_data.multidex import read_multidex
+from gmpp_models import create_model, from_pretrained
+from gmpp_models.evaluation import Method, evaluate, merge_methods, wilson_interval, write_tables
+from gmpp_models.experiments import list_recipes, load_recipe, training_plan
+from gmpp_models.generation import IKConfig
+from gmpp_models.generation.generate import (
+    AssetInputs,
+    DatasetInputs,
+    GenerationConfig,
+    generate_grasps,
+    model_contacts,
+    random_contacts,
+    sidecar_path,
+    write_generated,
+)
+from gmpp_models.training import TrainConfig, train
+
+HANDS = ("proc_pinch2", "proc_tri3")
+OBJECTS = ["primitive+can", "primitive+box_small", "primitive+ball", "primitive+cone", "primitive+capsule"]
+QUICK_IK = IKConfig(iterations=15, initial_poses=2, surface_points=64)
+
+
+@pytest.fixture(scope="module")
+def small_data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("gen")
+    for hand in HANDS:
+        write_fixture(folder / "md", load_hand(hand), OBJECTS, 2, seed=3)
+    path = folder / "small.h5"
+    preprocess(folder / "md", path, config=PreprocessConfig(object_points=256, gripper_points=128, chunk=8))
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained(small_data, tmp_path_factory):
+    """A one-epoch GeoMatch++ (small, scratch) with proc_tri3 held out: real checkpoint metadata (split, objects)."""
+    out = tmp_path_factory.mktemp("run") / "run"
+    train(TrainConfig(data=str(small_data), out=str(out), model="geomatchpp_scratch_small", holdout_hand="proc_tri3", epochs=1,
+                      batch_size=4, tensorboard=False))
+    return out / "model"
+
+
+# ------------------------------------------------------------------------------------------ statistics
+@pytest.mark.parametrize("successes,trials", [(0, 40), (1, 40), (28, 40), (40, 40), (7, 9), (500, 1000)])
+def test_wilson_interval_solves_the_score_equation(successes, trials):
+    """The interval's ends are the p where |p_hat - p| = z sqrt(p (1 - p) / n), found here by root finding."""
+    low, high = wilson_interval(successes, trials)
+    p_hat, z = successes / trials, 1.959963984540054
+
+    def score(p):
+        return abs(p_hat - p) - z * math.sqrt(p * (1 - p) / trials)
+
+    expected_low = 0.0 if successes == 0 else brentq(score, 1e-12, min(p_hat, 1 - 1e-9))
+    expected_high = 1.0 if successes == trials else brentq(score, max(p_hat, 1e-9), 1 - 1e-12)
+    assert low == pytest.approx(expected_low, abs=1e-9) and high == pytest.approx(expected_high, abs=1e-9)
+
+
+def test_wilson_interval_width_at_forty_grasps():
+    low, high = wilson_interval(28, 40)  # 70 %: one standard error is ~7 points, the 95 % interval ~+-14
+    assert 0.54 < low < 0.55 and 0.81 < high < 0.82
+    assert wilson_interval(0, 0) == (None, None)
+    with pytest.raises(ValueError):
+        wilson_interval(5, 4)
+
+
+# ------------------------------------------------------------------------------------------ generation
+def test_random_contacts_are_seeded_and_in_range():
+    a = random_contacts(100, 6, 4, np.random.default_rng(1))
+    b = random_contacts(100, 6, 4, np.random.default_rng(1))
+    assert a.index.shape == (4, 6) and a.index.min() >= 0 and a.index.max() < 100 and a.active.all()
+    np.testing.assert_array_equal(a.index, b.index)
+
+
+def test_model_contacts_are_the_models_decoding(trained, small_data):
+    model = from_pretrained(trained)
+    inputs = DatasetInputs(small_data)
+    config = GenerationConfig(ranks=(0, 3, 7))
+    contacts = model_contacts(model, inputs.object("primitive+can"), inputs.hand("proc_tri3"), config)
+    from gmpp_data.dataset.torch_dataset import model_inputs
+    from gmpp_data.morphology import FEATURE_NAMES, FEATURE_SETS
+
+    columns = [FEATURE_NAMES.index(n) for n in FEATURE_SETS["full"]]
+    batch = {k: v[None] for k, v in model_inputs(inputs.object("primitive+can"), inputs.hand("proc_tri3"), columns).items()}
+    logits = model.contact_logits(model.encode(batch))[0, :, 0]
+    order = torch.argsort(logits, descending=True)
+    np.testing.assert_array_equal(contacts.index[:, 0], order[[0, 3, 7]].numpy())  # c_0 at the asked ranks
+    np.testing.assert_array_equal(contacts.rank, [0, 3, 7])
+    assert contacts.active[:, 0].all()
+
+
+def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, tmp_path):
+    model = from_pretrained(trained)
+    inputs = DatasetInputs(small_data)
+    config = GenerationConfig(ranks=(0, 5), ik=QUICK_IK)
+    generated = generate_grasps(model, "proc_tri3", ["primitive+can", "primitive+ball"], inputs, config)
+    assert len(generated) == 4 and generated.objects == ["primitive+can"] * 2 + ["primitive+ball"] * 2
+    hand = load_hand("proc_tri3")
+    rotation = matrix_from_rot6d(torch.as_tensor(generated.q[:, 3:9])).numpy()
+    np.testing.assert_allclose(np.einsum("bji,bjk->bik", rotation, rotation), np.broadcast_to(np.eye(3), rotation.shape), atol=1e-6)
+    assert np.all(generated.q[:, 9:] >= hand.joint_limits[:, 0] - 1e-9) and np.all(generated.q[:, 9:] <= hand.joint_limits[:, 1] + 1e-9)
+    # recompute the residual independently: FK keypoints against contact + 5 mm along the stored normals
+    for i, name in enumerate(generated.objects):
+        obj = inputs.object(name)
+        targets = obj["points"][generated.contact_index[i]] + 0.005 * obj["normals"][generated.contact_index[i]]
+        distance = np.linalg.norm(hand.keypoint_positions(generated.q[i:i + 1])[0] - targets, axis=-1)
+        assert math.sqrt(np.mean(distance**2)) == pytest.approx(generated.rms[i], abs=1e-5)
+    again = generate_grasps(model, "proc_tri3", ["primitive+can", "primitive+ball"], inputs, config)
+    np.testing.assert_array_equal(generated.q, again.q)  # deterministic for a seed
+
+    path = tmp_path / "out.pt"
+    document = write_generated(path, [generated], provenance={"model": str(trained)})
+    grasps = read_multidex(path)
+    assert grasps.object_names == generated.objects and grasps.hand_names == ["proc_tri3"] * 4
+    np.testing.assert_allclose(np.stack(grasps.q), generated.q, atol=1e-6)  # float32 on disk
+    side = json.loads(sidecar_path(path).read_text())
+    assert side == json.loads(json.dumps(document)) and side["grasps"][2]["rank"] == 0 and side["summary"][0]["ik_preset"] == "gmpp"
+
+
+def test_asset_inputs_equal_the_datasets_arrays(trained, small_data):
+    """Computing the clouds from the assets with the model's preprocessing gives what the dataset stores."""
+    model = from_pretrained(trained)
+    stored, computed = DatasetInputs(small_data), AssetInputs(None, model.data["preprocess"])
+    for key, value in stored.object("primitive+cone").items():
+        np.testing.assert_array_equal(computed.object("primitive+cone")[key], value)
+    for key, value in stored.hand("proc_pinch2").items():
+        np.testing.assert_array_equal(computed.hand("proc_pinch2")[key], value)
+
+
+def test_generation_config_is_checked():
+    with pytest.raises(GmppError, match="ranks"):
+        GenerationConfig(ranks=())
+    with pytest.raises(GmppError, match="temperature"):
+        GenerationConfig(temperature=0)
+    with pytest.raises(GmppError, match="unknown contact source"):
+        generate_grasps("best", "proc_tri3", ["primitive+can"], None)
+
+
+# ------------------------------------------------------------------------------------------ evaluation
+def test_evaluate_counts_what_the_simulator_says_and_resumes(trained, small_data, tmp_path):
+    model = from_pretrained(trained)
+    objects = ["primitive+can"]
+    methods = [Method.from_model(model, "gmpp", objects=objects), Method.baseline("random", ["proc_tri3"], objects)]
+    config = GenerationConfig(ranks=(0, 10), ik=QUICK_IK)
+    report = evaluate(methods, DatasetInputs(small_data), None, "gendexgrasp", config, [0], tmp_path / "eval")
+    for row in report["methods"]:
+        results = json.loads((tmp_path / "eval" / row["label"] / "seed_0" / "results.json").read_text())
+        succeeded = sum(g["success"] for g in results["grasps"])
+        entry = row["hands"]["proc_tri3"]
+        assert entry["grasps"] == len(results["grasps"]) == 2 and entry["succeeded"] == succeeded
+        assert entry["wilson95"] == list(wilson_interval(succeeded, 2))
+    paths = write_tables(report, tmp_path / "eval")
+    markdown = paths["markdown"].read_text()
+    assert "| gmpp |" in markdown and "| random |" in markdown and "n=2" in markdown and "IK preset `gmpp`" in markdown
+    rows = list(csv.DictReader(paths["csv"].open()))
+    assert {(r["method"], r["hand"]) for r in rows} == {("gmpp", "proc_tri3"), ("gmpp", "mean"), ("random", "proc_tri3"), ("random", "mean")}
+    assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    results = tmp_path / "eval" / "gmpp" / "seed_0" / "results.json"
+    stamp = results.stat().st_mtime_ns
+    assert evaluate(methods, DatasetInputs(small_data), None, "gendexgrasp", config, [0], tmp_path / "eval")["methods"] == report["methods"]
+    assert results.stat().st_mtime_ns == stamp  # the finished run was read back, not redone
+
+
+def test_methods_of_one_label_merge_into_one_row():
+    model_a, model_b = create_model("geomatch_small"), create_model("geomatch_small")
+    a = Method("GeoMatch", {"h1": model_a}, ["o1"])
+    b = Method("GeoMatch", {"h2": model_b}, ["o1"])
+    (row,) = merge_methods([a, b])
+    assert row.hands == ["h1", "h2"] and row.sources["h2"] is model_b
+    with pytest.raises(GmppError, match="two models"):
+        merge_methods([a, a])
+    with pytest.raises(GmppError, match="different objects"):
+        merge_methods([a, Method("GeoMatch", {"h3": model_b}, ["o2"])])
+
+
+def test_cli_generate_and_eval(trained, small_data, tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "g.pt"
+    result = runner.invoke(app, ["generate", "--model", str(trained.parent), "--data", str(small_data), "--hand", "proc_pinch2",
+                                 "--objects", "primitive+cone", "--ranks", "0,4", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert len(read_multidex(out)) == 2 and "IK residual" in result.output
+    result = runner.invoke(app, ["eval", "--model", str(trained), "--baseline", "random", "--data", str(small_data), "--objects", "primitive+cone",
+                                 "--ranks", "0", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(tmp_path / "ev")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "ev" / "table.md").is_file() and "| random |" in result.output
+
+
+@pytest.mark.parametrize("args,message", [
+    (["generate", "--model", "nowhere", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.pt"], "no config.json"),
+    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.txt"], "must be a .pt"),
+    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ranks", "a,b", "--out", "x.pt"], "comma-separated"),
+    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ik", "fast", "--out", "x.pt"], "unknown IK preset"),
+    (["eval", "--data", "DATA", "--out", "ev"], "at least one --model or --baseline"),
+    (["eval", "--baseline", "best", "--data", "DATA", "--out", "ev"], "unknown baseline"),
+    (["experiment", "run", "nothing", "--data", "DATA", "--out", "ev"], "unknown experiment"),
+])
+def test_cli_bad_input_is_one_line_exit_2(args, message, small_data, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    args = [str(small_data) if a == "DATA" else a for a in args]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    assert message in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "x.pt").exists() and not (tmp_path / "ev").exists()
+
+
+# ------------------------------------------------------------------------------------------ experiments
+def test_every_shipped_recipe_loads():
+    assert {"out_of_domain", "in_domain", "ablation_encoders", "ablation_features", "demo"} <= set(list_recipes())
+    for name in list_recipes():
+        recipe = load_recipe(name)
+        assert recipe.rows and "small" in recipe.scales
+        for row in recipe.rows:  # every row's model exists at every scale
+            for scale in recipe.scales.values():
+                from gmpp_models.registry import is_model
+
+                assert is_model(row.model + (scale or {}).get("suffix", "")), (name, row.model)
+
+
+def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
+    plan = training_plan(load_recipe("demo"), small_data, tmp_path, "small", epochs=3)
+    assert [(p["split"], p["config"].model, p["config"].epochs) for p in plan] == [
+        ("holdout_proc_pinch2", "geomatchpp_scratch_small", 3), ("holdout_proc_tri3", "geomatchpp_scratch_small", 3)]
+    recipe = load_recipe("out_of_domain")
+    with pytest.raises(GmppError, match="needs hand ezgripper"):
+        training_plan(recipe, small_data, tmp_path, "small")
+
+
+def test_recipe_rows_take_encoders_from_earlier_rows(small_data, tmp_path):
+    text = "name: t\nsplit: holdout\nhands: all\nrows:\n  - {label: GM, model: geomatch}\n  - {label: GM++, model: geomatchpp, init_encoders: GM}\nscales: {small: {suffix: _small, epochs: 1}}\n"
+    (tmp_path / "t.yaml").write_text(text)
+    plan = training_plan(load_recipe(tmp_path / "t.yaml"), small_data, tmp_path / "runs", "small")
+    assert len(plan) == 4 and plan[1]["config"].init_encoders == str(tmp_path / "runs" / "train" / "holdout_proc_pinch2" / "GM" / "model")
+    (tmp_path / "bad.yaml").write_text(text.replace("init_encoders: GM}", "init_encoders: later}"))
+    with pytest.raises(GmppError, match="not an earlier row"):
+        load_recipe(tmp_path / "bad.yaml")
+    (tmp_path / "bad2.yaml").write_text(text.replace("split: holdout", "split: random"))
+    with pytest.raises(GmppError, match="split must be"):
+        load_recipe(tmp_path / "bad2.yaml")
