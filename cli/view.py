@@ -27,7 +27,7 @@ def view(
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for the MultiDex hands and objects of .pt and .json files."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Only this hand's grasps (dataset: default the first hand)."),
     object_: Optional[str] = typer.Option(None, "--object", help="Only grasps on this object (dataset: default the hand's first object)."),
-    grasp: Optional[int] = typer.Option(None, "--grasp", min=0, help="Only this grasp: its row in grasps/<hand> (.h5), record index (.pt) or results index (.json)."),
+    grasp: Optional[int] = typer.Option(None, "--grasp", help="Only this grasp (0 or more): its row in grasps/<hand> (.h5), record index (.pt) or results index (.json)."),
     save: Optional[Path] = typer.Option(None, "--save", help="Write the recording to FILE.rrd (with --web: and serve it)."),
     web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 (only) instead of opening the native viewer."),
     port: Optional[int] = typer.Option(None, "--port", help="With --web: the web viewer's port (default 9090; its data on port + 1). Native viewer: its port (default 9876)."),
@@ -53,9 +53,12 @@ def view(
 
     kind = KINDS.get(path.suffix.lower())
     if kind is None:
-        raise GmppError(f"{path}: unknown file type '{path.suffix}' (gmpp view reads .h5 datasets, .json results, .pt grasp files)")
+        what = "a folder" if path.is_dir() else f"unknown file type '{path.suffix}'" if path.suffix else "no file extension"
+        raise GmppError(f"{path}: {what} (gmpp view reads .h5 datasets, .json results, .pt grasp files)")
     if not path.is_file():
         raise GmppError(f"{path}: file not found")
+    if grasp is not None and grasp < 0:
+        raise GmppError(f"--grasp {grasp}: grasp indices start at 0")
     if kind == "dataset":
         if assets is not None:
             console.print("note: --assets is not needed for a dataset (it stores its meshes)", highlight=False)

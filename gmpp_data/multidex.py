@@ -70,7 +70,7 @@ def load_pt(path: Path):
         found = re.search(r"(?:unsupported|Unsupported global:) GLOBAL (\S+)", str(error))
         what = f"it references {found.group(1)}" if found else "its pickle is not plain tensors and containers"
         raise GmppError(f"{path}: refused to unpickle, {what} (untrusted .pt files are loaded with weights_only=True)") from None
-    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError) as error:
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError, KeyError) as error:
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise GmppError(f"{path}: not a readable torch file, truncated or corrupt ({message[:160]})") from None
 

@@ -3,6 +3,8 @@ file (h5py) and the hand model built from its source URDF; one-line errors with 
 
 from __future__ import annotations
 
+import socket
+
 import h5py
 import numpy as np
 import pytest
@@ -16,7 +18,7 @@ from gmpp_data.hands import load_hand
 from gmpp_data.viz import dataset_scene, save_recording
 from gmpp_data.viz import dataset_view as dv
 from gmpp_data.viz.contents import read_recording
-from gmpp_data.viz.log_helpers import part
+from gmpp_data.viz.log_helpers import fit_eye, part
 
 app = typer.Typer()
 app.command()(view)
@@ -176,6 +178,8 @@ def test_cli_saves_and_headless_default(dataset, tmp_path, monkeypatch):
     (["--hand", "proc_tri3", "--grasp", "10"], "grasp 10 is out of range, hand 'proc_tri3' has 10 grasps"),
     (["--hand", "proc_tri3", "--grasp", "0", "--object", "primitive+ball"], "grasp 0 of hand 'proc_tri3' is on 'primitive+can', not 'primitive+ball'"),
     (["--save", "view.png"], "must end in .rrd"),
+    (["--grasp", "-1"], "--grasp -1: grasp indices start at 0"),
+    (["--port", "0", "--web"], "--port 0: not a usable port"),
 ])
 def test_bad_selection_is_one_line_error(dataset, tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
@@ -192,10 +196,37 @@ def test_bad_files_are_one_line_errors(tmp_path, monkeypatch):
     with h5py.File(tmp_path / "foreign.h5", "w") as file:
         file["x"] = 1
     (tmp_path / "notes.txt").write_text("hello")
+    (tmp_path / "README").write_text("hello")
+    (tmp_path / "folder.h5").mkdir()
     cases = [("missing.h5", "file not found"), ("corrupt.h5", "not a readable HDF5 file"), ("plain.h5", "not a readable HDF5 file"),
-             ("foreign.h5", "not a gmpp dataset"), ("notes.txt", "unknown file type '.txt'")]
+             ("foreign.h5", "not a gmpp dataset"), ("notes.txt", "unknown file type '.txt'"), ("README", "no file extension"),
+             ("folder.h5", "file not found"), (".", "a folder")]
     for name, message in cases:
         result = runner.invoke(app, [str(tmp_path / name), "--headless"])
         assert result.exit_code == 2 and message in result.output, (name, result.output)
         assert result.output.count("\n") == 1
     assert not list(tmp_path.glob("*.rrd*"))
+
+
+def test_web_port_in_use_is_a_one_line_error_before_saving(dataset, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = runner.invoke(app, [str(dataset), "--web", "--port", str(port), "--save", str(tmp_path / "web.rrd")])
+    assert result.exit_code == 2, result.output
+    assert f"port {port} (web viewer) is already in use" in result.output and result.output.count("\n") == 1
+    assert not list(tmp_path.glob("*.rrd*"))
+
+
+def test_rest_camera_sees_the_whole_hand_across_its_palm(dataset):
+    data = dv.read_pair(dataset, hand="proc_tri3")
+    eye = fit_eye(data.rest_points)
+    position, target = (np.asarray(batch.as_arrow_array().to_pylist())[0] for batch in (eye.position, eye.look_target))
+    view = (target - position) / np.linalg.norm(target - position)
+    rays = data.rest_points - position
+    angles = np.degrees(np.arccos(rays @ view / np.linalg.norm(rays, axis=1)))
+    assert angles.max() < 27.5  # inside rerun's default 55 degree field of view
+    flattest = np.linalg.svd(data.rest_points - data.rest_points.mean(axis=0))[2][-1]
+    assert abs(view @ flattest) > 0.9  # looking across the flattest side, a little from above

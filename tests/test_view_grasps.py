@@ -83,9 +83,12 @@ def test_bad_input_is_a_one_line_error(grasp_file, tmp_path, monkeypatch):
     write_multidex(tmp_path / "unknown_hand.pt", [q[0]], ["primitive+ball"], ["proc_nothing"])
     write_multidex(tmp_path / "short_q.pt", [q[0], q[0][:-1]], ["primitive+ball"] * 2, ["proc_pinch2"] * 2)
     (tmp_path / "truncated.pt").write_bytes(path.read_bytes()[:100])
+    (tmp_path / "text.pt").write_text("junk\n")
     cases = [
         ([tmp_path / "missing.pt"], "file not found"),
         ([tmp_path / "truncated.pt"], "not a readable torch file"),
+        ([tmp_path / "text.pt"], "not a readable torch file"),
+        ([path, "--hand", "proc_nothing"], "no grasps of hand 'proc_nothing'"),
         ([tmp_path / "unknown_object.pt"], "record 0:"),
         ([tmp_path / "unknown_hand.pt"], "record 0:"),
         ([tmp_path / "short_q.pt"], "record 1: hand 'proc_pinch2' needs q of length 13"),

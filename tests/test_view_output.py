@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -29,6 +28,7 @@ from gmpp_data.viz import (
 )
 from gmpp_data.viz import output as out
 from gmpp_data.viz.contents import read_recording
+from gmpp_data.viz.output import free_port_pair
 
 POINTS = np.random.default_rng(0).normal(size=(50, 3))
 
@@ -41,23 +41,6 @@ def _scene(log=None) -> Scene:
 
     return Scene("gmpp_test_view", "test scene", rrb.Blueprint(rrb.Spatial3DView(origin="scene")), log or default_log,
                  "test scene", default_save=Path("test.rrd"))
-
-
-def _free_port_pair() -> int:
-    """A port p with p and p + 1 free on 127.0.0.1."""
-    for _ in range(50):
-        with socket.socket() as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
-        if port < 65000:
-            try:
-                with socket.socket() as a, socket.socket() as b:
-                    a.bind(("127.0.0.1", port))
-                    b.bind(("127.0.0.1", port + 1))
-                return port
-            except OSError:
-                continue
-    raise RuntimeError("no free port pair")
 
 
 def _listening(port: int) -> set[str]:
@@ -115,7 +98,7 @@ def test_save_is_atomic(tmp_path):
 
 def test_web_server_listens_on_localhost_only(tmp_path):
     path = save_recording(_scene(), tmp_path / "web.rrd")
-    port = _free_port_pair()
+    port = free_port_pair()
     with serve_web(path, port) as server:
         assert server.url.startswith(f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{port + 1}%2Fproxy")
         assert _listening(port) == {"0100007F"} and _listening(port + 1) == {"0100007F"}  # 127.0.0.1, no 0.0.0.0 or ::
@@ -131,7 +114,7 @@ def test_web_server_listens_on_localhost_only(tmp_path):
 
 def test_spawn_streams_to_a_listening_viewer(tmp_path):
     """A `rerun --save` receiver stands in for the native viewer (no display here): show() connects to it."""
-    port = _free_port_pair()
+    port = free_port_pair()
     received = tmp_path / "received.rrd"
     receiver = subprocess.Popen([out.rerun_executable(), "--save", str(received), "--port", str(port), "--bind", "127.0.0.1"],
                                 env=viewer_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -159,6 +142,6 @@ def test_spawn_streams_to_a_listening_viewer(tmp_path):
 
 def test_a_viewer_that_cannot_start_is_a_one_line_error(monkeypatch):
     monkeypatch.setattr(out, "native_viewer_command", lambda port: [sys.executable, "-c", "raise SystemExit(3)"])
-    port = _free_port_pair()
+    port = free_port_pair()
     with pytest.raises(GmppError, match="exited with code 3 before listening"):
         show(_scene(), Output("spawn", port=port), echo=lambda text: None)

@@ -163,6 +163,8 @@ def test_bad_input_is_a_one_line_error(simulated, tmp_path, monkeypatch):
         ([damaged / "results.json"], "results.trajectories.h5: not a readable HDF5 file"),
         ([simulated, "--grasp", "9"], "no grasp with index 9 (the results have 3 grasps, indices 0..2)"),
         ([simulated, "--hand", "proc_tri3"], "no grasps of hand 'proc_tri3' (the results have: proc_pinch2)"),
+        ([simulated, "--object", "primitive+teapot"], "no grasps of object 'primitive+teapot'"),
+        ([simulated, "--grasp", "-1"], "--grasp -1: grasp indices start at 0"),
     ]
     for args, message in cases:
         result = runner.invoke(view_app, [*map(str, args), "--headless"])

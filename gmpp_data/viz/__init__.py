@@ -7,7 +7,7 @@
 Modules, one concern each:
 - dataset_view, results_view, grasps_view: what each file shows (entity layout in each docstring), its blueprint,
   and one logging function per stream;
-- log_helpers: colours, meshes, poses, posed hands on objects over a timeline;
+- log_helpers: colours, meshes, poses, posed hands on objects over a timeline, starting cameras, plot axes;
 - output: the native viewer, the web viewer on 127.0.0.1, .rrd files, rerun analytics off;
 - browser: screenshots of the web viewer in headless Chromium (docs, tests).
 """

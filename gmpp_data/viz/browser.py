@@ -1,6 +1,6 @@
 """Screenshots of the rerun web viewer in headless Chromium, for the docs and the browser test.
 
-    python -m gmpp_data.viz.browser view.rrd docs/images/dataset-view.png [--size 1600x1000]
+    python -m gmpp_data.viz.browser view.rrd docs/images/viewer-dataset.png [--size 1600x1000]
 
 serves the recording on 127.0.0.1 (`output.serve_web`), opens it in headless Chromium driven over the DevTools
 protocol (a minimal WebSocket client below; no extra dependency), waits until the canvas shows the scene and
@@ -24,12 +24,14 @@ import subprocess
 import tempfile
 import time
 import urllib.request
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gmpp_data.errors import GmppError
+from gmpp_data.viz.output import free_port_pair, serve_web, stop_process
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 CHROMIUM_FLAGS = (
@@ -43,14 +45,17 @@ COLOURFUL = 60  # a pixel whose channels spread by more than this is "colourful"
 
 @dataclass(frozen=True)
 class Screenshot:
-    """png: the image bytes; colourful: fraction of colourful pixels; std: pixel standard deviation;
-    seconds: time until the page settled; settled: False when the timeout came first."""
+    """png: the image bytes; colourful: fraction of colourful pixels; std: pixel standard deviation (whole
+    page); seconds: time from navigation to this capture; ready: the page showed the data (the `ready` test) in
+    this capture; settled: ready and unchanged (in the compared region) since the capture before; False when the
+    timeout came first."""
 
     png: bytes
     colourful: float
     std: float
     seconds: float
     settled: bool
+    ready: bool = True
 
 
 def find_chromium() -> str | None:
@@ -69,8 +74,13 @@ def image_statistics(png: bytes) -> tuple[float, float, np.ndarray]:
     from PIL import Image
 
     pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(np.int16)
-    colourful = float(((pixels.max(axis=-1) - pixels.min(axis=-1)) > COLOURFUL).mean())
-    return colourful, float(pixels.std()), pixels
+    return colourful_fraction(pixels), float(pixels.std()), pixels
+
+
+def colourful_fraction(pixels: np.ndarray) -> float:
+    """Fraction of the RGB pixels (any shape, last axis the channels) whose channels spread by > COLOURFUL."""
+    pixels = np.asarray(pixels, np.int16)
+    return float(((pixels.max(axis=-1) - pixels.min(axis=-1)) > COLOURFUL).mean())
 
 
 class DevTools:
@@ -163,13 +173,23 @@ def _devtools_page(process: subprocess.Popen, profile: Path, timeout: float) -> 
 
 
 def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 120.0, min_colourful: float = 0.01,
-               interval: float = 2.0, chromium: str | None = None) -> Screenshot:
-    """Open `url` in headless Chromium and capture it once the page shows colourful content (>= `min_colourful`
-    of the pixels) and two captures `interval` s apart are identical; or, after `timeout` s, the last capture
-    (settled False)."""
+               interval: float = 2.0, chromium: str | None = None,
+               ready: Callable[[np.ndarray], bool] | None = None,
+               region: tuple[slice, slice] | None = None) -> Screenshot:
+    """Open `url` in headless Chromium and capture it every `interval` s until the page shows the data and
+    stops changing: `ready(pixels)` is true (default: >= `min_colourful` of the pixels are colourful) and two
+    captures in a row are identical in `region` (rows, columns of the RGB array; default the whole page). After
+    `timeout` s it returns the last capture, settled False.
+
+    A test that knows where the data appears passes that part of the page as `region` and a `ready` that checks
+    it: what the rest of the viewer does (a notification, the time panel) then neither delays nor fakes it."""
     chromium = chromium or find_chromium()
     if chromium is None:
         raise GmppError("chromium not found (Debian: apt-get install chromium; or set GMPP_CHROMIUM)")
+    if ready is None:
+        def ready(pixels: np.ndarray) -> bool:
+            return colourful_fraction(pixels) >= min_colourful
+    region = region or (slice(None), slice(None))
     with tempfile.TemporaryDirectory(prefix="gmpp-chromium-") as folder:
         profile = Path(folder)
         command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
@@ -187,27 +207,23 @@ def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 
                 png = base64.b64decode(devtools.call("Page.captureScreenshot", format="png")["data"])
                 colourful, std, pixels = image_statistics(png)
                 elapsed = time.monotonic() - start
-                settled = colourful >= min_colourful and previous is not None and np.array_equal(pixels, previous)
+                shown = bool(ready(pixels))
+                compared = pixels[region]
+                settled = shown and previous is not None and np.array_equal(compared, previous)
                 if settled or elapsed > timeout:
-                    return Screenshot(png, colourful, std, elapsed, settled)
-                previous = pixels
+                    return Screenshot(png, colourful, std, elapsed, settled, shown)
+                previous = compared
         finally:
             if devtools is not None:
                 devtools.close()
-            process.terminate()
-            try:
-                process.wait(10)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+            stop_process(process)
 
 
-def rrd_screenshot(rrd: Path, out: Path, size: tuple[int, int] = (1600, 1000), port: int = 9190,
+def rrd_screenshot(rrd: Path, out: Path, size: tuple[int, int] = (1600, 1000), port: int | None = None,
                    timeout: float = 120.0, min_colourful: float = 0.01) -> Screenshot:
-    """Serve `rrd` on 127.0.0.1:`port` (and `port` + 1), capture the web viewer showing it, write `out` (PNG)."""
-    from gmpp_data.viz.output import serve_web
-
-    with serve_web(Path(rrd), port) as server:
+    """Serve `rrd` on 127.0.0.1:`port` (and `port` + 1; default: two free ones), capture the web viewer showing
+    it, write `out` (PNG)."""
+    with serve_web(Path(rrd), free_port_pair() if port is None else port) as server:
         shot = screenshot(server.url, size=size, timeout=timeout, min_colourful=min_colourful)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_bytes(shot.png)
@@ -219,7 +235,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("rrd", type=Path)
     parser.add_argument("out", type=Path, help="PNG file to write")
     parser.add_argument("--size", default="1600x1000", help="viewport WIDTHxHEIGHT in pixels")
-    parser.add_argument("--port", type=int, default=9190, help="web viewer port on 127.0.0.1 (data on port + 1)")
+    parser.add_argument("--port", type=int, default=None, help="web viewer port on 127.0.0.1 (data on port + 1; default: two free ones)")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the page to settle")
     parser.add_argument("--min-colourful", type=float, default=0.01,
                         help="fraction of colourful pixels that shows the data has arrived (pastel scenes: lower it)")
@@ -229,7 +245,8 @@ def main(argv: list[str] | None = None) -> None:
         shot = rrd_screenshot(args.rrd, args.out, (width, height), args.port, args.timeout, args.min_colourful)
     except GmppError as error:
         raise SystemExit(f"error: {error}") from None
-    state = "settled" if shot.settled else "timed out, last capture"
+    state = "settled" if shot.settled else ("timed out while the page kept changing, last capture" if shot.ready
+                                            else "timed out before the page showed the data (--min-colourful?), last capture")
     print(f"wrote {args.out}: {state} after {shot.seconds:.0f} s, {100 * shot.colourful:.1f} % colourful pixels, std {shot.std:.1f}")
 
 

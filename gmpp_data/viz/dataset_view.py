@@ -43,6 +43,7 @@ from gmpp_data.viz.log_helpers import (
     LINK_COLORS,
     OBJECT_COLOR,
     contact_colors,
+    fit_eye,
     log_link_meshes,
     markdown_table,
     matrix_poses,
@@ -51,6 +52,7 @@ from gmpp_data.viz.log_helpers import (
     part,
     send_link_poses,
     side_eye,
+    whole_axis,
 )
 from gmpp_data.viz.output import Scene
 
@@ -228,18 +230,20 @@ def _read_pair(file, path: Path, hand: str | None, object_: str | None, grasp: i
 # ------------------------------------------------------------------------------------------------ layout
 def dataset_blueprint(data: PairData) -> rrb.Blueprint:
     """The dataset view: the grasp on the left; the hand at rest, tables and plots on the right."""
+    axis = whole_axis(data.rows[0], data.rows[-1], sequence=True)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin=GRASP, name=f"{data.hand} on {data.object}",
                               eye_controls=side_eye(data.object_points, data.link_transforms[0, :, :3, 3])),
             rrb.Vertical(
-                rrb.Spatial3DView(origin=REST, name=f"{data.hand} at rest: gripper cloud, morphology graph"),
+                rrb.Spatial3DView(origin=REST, name=f"{data.hand} at rest: gripper cloud, morphology graph",
+                                  eye_controls=fit_eye(data.rest_points)),
                 rrb.Tabs(
                     rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
                     rrb.TextDocumentView(origin=MORPHOLOGY_INFO, name="morphology features"),
                     rrb.TextDocumentView(origin=DATASET_INFO, name="dataset"),
-                    rrb.TimeSeriesView(origin=KEYPOINT_DISTANCE, name="keypoint to top contact (mm)"),
-                    rrb.TimeSeriesView(origin=PENETRATION, name="penetration (mm)"),
+                    rrb.TimeSeriesView(origin=KEYPOINT_DISTANCE, name="keypoint to top contact (mm)", axis_x=axis),
+                    rrb.TimeSeriesView(origin=PENETRATION, name="penetration (mm)", axis_x=axis),
                 ),
                 row_shares=[3, 2],
             ),

@@ -53,7 +53,12 @@ def read_grasps(path: Path, assets: Path | None = None, hand: str | None = None,
     from gmpp_data.objects import load_object
 
     path = Path(path)
-    grasps = read_multidex(path)
+    try:
+        grasps = read_multidex(path)
+    except GmppError:
+        raise
+    except Exception as error:  # torch's weights-only unpickler fails on foreign bytes with KeyError, IndexError, ...
+        raise GmppError(f"{path}: not a readable torch file, truncated or corrupt ({type(error).__name__})") from None
     if len(grasps) == 0:
         raise GmppError(f"{path}: the file has no grasp records")
     if grasp is not None:

@@ -1,4 +1,5 @@
-"""What the three views share: colours, entity names, meshes and rigid poses as rerun data.
+"""What the three views share: colours, entity names, meshes and rigid poses as rerun data; starting cameras
+and plot axes for the blueprints.
 
 Poses are 4x4 homogeneous transforms (object frame) or (position xyz, quaternion xyzw) rows, the layout of the
 trajectory file; rerun's quaternions are xyzw as well.
@@ -161,6 +162,34 @@ def side_eye(object_points: np.ndarray, hand_points: np.ndarray) -> rrb.EyeContr
                  np.median(np.linalg.norm(hand_points - target, axis=1)), 1e-3)
     position = target + 3.2 * radius * direction / np.linalg.norm(direction)
     return rrb.EyeControls3D(position=position, look_target=target, eye_up=up)
+
+
+def fit_eye(points: np.ndarray) -> rrb.EyeControls3D:
+    """A starting camera that shows all of `points` (z up): looking at their bounding-box centre along their
+    flattest direction (a hand at rest: across its palm), a little from above, from as far as the points'
+    radius needs in rerun's default 55 degree field of view."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    target = (points.min(axis=0) + points.max(axis=0)) / 2
+    up = np.array([0.0, 0.0, 1.0])
+    flattest = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[2][-1]
+    flattest *= np.sign(flattest[np.abs(flattest).argmax()])  # the same camera for the same points
+    lift = up if abs(flattest @ up) < 0.9 else np.array([1.0, 0.0, 0.0])  # a flat hand lying in xy: from the side
+    direction = flattest + 0.4 * lift
+    radius = max(np.linalg.norm(points - target, axis=1).max(), 1e-3)
+    position = target + 2.3 * radius * direction / np.linalg.norm(direction)
+    return rrb.EyeControls3D(position=position, look_target=target, eye_up=up)
+
+
+def whole_axis(start: float, end: float, sequence: bool = False) -> rrb.TimeAxis:
+    """A time-series x axis showing [start, end] of a timeline (seconds, or sequence values), whatever the
+    time cursor: rerun's default range follows the cursor and leaves half the plot empty at the start. A single
+    value gets a range of 1 after it."""
+    end = max(end, start + 1)
+    if sequence:
+        low, high = rrb.TimeRangeBoundary.absolute(seq=int(start)), rrb.TimeRangeBoundary.absolute(seq=int(end))
+    else:
+        low, high = rrb.TimeRangeBoundary.absolute(seconds=float(start)), rrb.TimeRangeBoundary.absolute(seconds=float(end))
+    return rrb.TimeAxis(view_range=rr.encodings.TimeRange(start=low, end=high))
 
 
 def runs(keys: Sequence) -> list[tuple[int, int]]:

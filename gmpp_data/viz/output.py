@@ -209,6 +209,41 @@ def _check_port_free(port: int, what: str) -> None:
             raise GmppError(f"port {port} ({what}) is already in use on {LOCALHOST}; choose another with --port") from None
 
 
+def free_port_pair() -> int:
+    """A port p with p and p + 1 both free on 127.0.0.1 (for a web viewer and its data), asked of the system."""
+    for _ in range(50):
+        with socket.socket() as probe:
+            probe.bind((LOCALHOST, 0))
+            port = probe.getsockname()[1]
+        if port < 65000:
+            try:
+                with socket.socket() as a, socket.socket() as b:
+                    a.bind((LOCALHOST, port))
+                    b.bind((LOCALHOST, port + 1))
+                return port
+            except OSError:
+                continue
+    raise GmppError(f"found no two free neighbouring ports on {LOCALHOST}")
+
+
+def stop_process(process: subprocess.Popen, grace: float = 10.0) -> None:
+    """Terminate a child and wait for it; kill it when it is still there after `grace` s."""
+    if process.poll() is not None:
+        return
+    process.terminate()
+    try:
+        process.wait(grace)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
+def check_web_ports(port: int) -> None:
+    """The web viewer's port and its data port (`port` + 1) are free on 127.0.0.1, else a GmppError."""
+    _check_port_free(port, "web viewer")
+    _check_port_free(port + 1, "web viewer data")
+
+
 def _wait_for_port(process: subprocess.Popen, port: int, log_path: Path | None, what: str) -> None:
     deadline = time.monotonic() + STARTUP_TIMEOUT
     while not _port_is_open(port):
@@ -240,8 +275,7 @@ def serve_web(rrd: Path, port: int = WEB_PORT) -> Iterator[WebServer]:
     if not rrd.is_file():
         raise GmppError(f"{rrd}: recording not found")
     grpc_port = port + 1
-    _check_port_free(port, "web viewer")
-    _check_port_free(grpc_port, "web viewer data")
+    check_web_ports(port)
     with tempfile.TemporaryDirectory(prefix="gmpp-web-") as folder:
         log_path = Path(folder) / "rerun.log"
         command = [rerun_executable(), str(rrd), "--serve-web", "--bind", LOCALHOST,
@@ -254,13 +288,7 @@ def serve_web(rrd: Path, port: int = WEB_PORT) -> Iterator[WebServer]:
             _wait_for_port(process, grpc_port, log_path, "rerun web server")
             yield WebServer(web_url(port, grpc_port), process, log_path)
         finally:
-            if process.poll() is None:
-                process.terminate()
-                try:
-                    process.wait(10)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-                    process.wait()
+            stop_process(process)
 
 
 def native_viewer_command(port: int) -> list[str]:
@@ -303,6 +331,7 @@ def show(scene: Scene, output: Output, echo: Callable[[str], None] = print) -> N
             echo(f"no display found: open it with `rerun {path}` where there is one, "
                  "or run this command again with --web to serve it to a browser")
         return
+    check_web_ports(output.port or WEB_PORT)  # before the recording is written: a port in use leaves no file
     with contextlib.ExitStack() as stack:
         if output.save is not None:
             path = save_recording(scene, output.save)

@@ -43,6 +43,7 @@ from gmpp_data.viz.log_helpers import (
     markdown_table,
     matrix_poses,
     side_eye,
+    whole_axis,
 )
 from gmpp_data.viz.output import Scene
 
@@ -91,6 +92,7 @@ class ResultsData:
     notes: list[str] = field(default_factory=list)
 
 
+POSES_SHOWN = {"trajectories": "replayed from the trajectory file", "start poses": "start poses only", "none": "numbers only"}
 AXIS_COLORS = {"x": (214, 39, 40), "y": (44, 160, 44), "z": (31, 119, 180)}
 
 
@@ -304,12 +306,14 @@ def results_blueprint(data: ResultsData) -> rrb.Blueprint:
     if data.poses != "none":
         first = data.grasps[0]
         eye = side_eye(data.objects[first.record["object"]].vertices, first.link_poses[0, :, :3])
+    last = data.grasps[-1]
+    axis = whole_axis(0.0, last.offset + last.duration)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin=SCENE, name="replay (object frame at the start)", eye_controls=eye),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin=WINDOW_DISTANCE, name="object displacement per push window (cm)"),
-                rrb.TimeSeriesView(origin=OBJECT_DISPLACEMENT, name="displacement in the current phase (cm)"),
+                rrb.TimeSeriesView(origin=WINDOW_DISTANCE, name="object displacement per push window (cm)", axis_x=axis),
+                rrb.TimeSeriesView(origin=OBJECT_DISPLACEMENT, name="displacement in the current phase (cm)", axis_x=axis),
                 rrb.Tabs(rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
                          rrb.TextLogView(origin=GRASP_LOG, name="all grasps"),
                          rrb.TextDocumentView(origin=RESULTS_INFO, name="results")),
@@ -433,7 +437,7 @@ def results_scene(path: Path, assets: Path | None = None, hand: str | None = Non
         name=f"{data.path.name} ({data.results['protocol']['name']})",
         blueprint=results_blueprint(data),
         log=lambda rec: log_results(rec, data),
-        summary=f"{len(data.grasps)} simulated grasps ({succeeded} succeeded) from {data.path.name}, poses: {data.poses}",
+        summary=f"{len(data.grasps)} simulated grasps ({succeeded} succeeded) from {data.path.name} ({POSES_SHOWN[data.poses]})",
         notes=tuple(data.notes),
         default_save=Path(f"{data.path.stem}.rrd"),
     )
