@@ -20,7 +20,7 @@ test: install
 	$(BIN)/python -m pytest -n $(WORKERS) -q
 
 demo: install
-	$(BIN)/gmpp demo --out demo-out
+	$(BIN)/gmpp demo --out demo-out --workers $(WORKERS)
 
 # Regenerate the shipped grasps of the embedded default (gmpp_data/embedded_data) from their recipe.
 embedded: install

@@ -4,7 +4,7 @@ A recipe (`recipes/<name>.yaml`) names the split (`holdout`: one model per held-
 protocol; `objects`: one model on every hand, in-domain), the hands, the table's rows (a registered model each,
 optionally with its encoders from an earlier row trained on the same split), baselines, the evaluation settings,
 and scales (`paper`: the registered sizes and training defaults; `small`: the `_small` variants with short
-training, for CPUs and the embedded default).
+training, for CPUs and the embedded default; a scale may set epochs, batch_size, lr and model_args).
 
     report = run_experiment(load_recipe("out_of_domain"), "multidex.h5", Path("runs/ood"), scale="paper", assets=DATA)
 
@@ -93,7 +93,7 @@ def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int =
         raise GmppError(f"experiment '{recipe.name}' has no scale '{scale}' (scales: {', '.join(recipe.scales)})")
     settings = dict(recipe.scales[scale] or {})
     suffix = settings.pop("suffix", "")
-    unknown = set(settings) - {"epochs", "batch_size", "lr"}
+    unknown = set(settings) - {"epochs", "batch_size", "lr", "model_args"}
     if unknown:
         raise GmppError(f"experiment '{recipe.name}' scale '{scale}': unknown settings {', '.join(sorted(unknown))}")
     if epochs is not None:

@@ -20,6 +20,7 @@ def demo_dataset(out: Path, seed: int = 0, workers: int = 1, on_grasp: Callable[
     from gmpp_data.dataset import PreprocessConfig, preprocess
     from gmpp_data.embedded import EMBEDDED_GRASPS
 
+    Path(out).mkdir(parents=True, exist_ok=True)
     path = Path(out) / "demo.h5"
     if not path.is_file():
         preprocess(EMBEDDED_GRASPS, path, config=PreprocessConfig(seed=seed, **DEMO_PREPROCESS), workers=workers, on_chunk=on_grasp)

@@ -11,4 +11,4 @@ rows:
 eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
 scales:
   paper: {}
-  small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005}
+  small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005, model_args: {input_scale: 20.0}}
