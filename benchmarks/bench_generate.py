@@ -28,27 +28,18 @@ from pathlib import Path
 import numpy as np
 import torch
 from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_train import DenseGeoMatch, reference_batch  # noqa: E402  (the reference's layers, shared)
 
 from gmpp_data.hands import load_hand  # noqa: E402
+from gmpp_data.hands.poses import random_poses  # noqa: E402
 from gmpp_models import create_model  # noqa: E402
 from gmpp_models.generation import IKConfig, solve_ik  # noqa: E402
 from gmpp_models.generation.generate import AssetInputs, GenerationConfig, model_contacts  # noqa: E402
 from gmpp_models.generation.ik import _initial_poses  # noqa: E402
 
 PAPER = {"object_points": 2048, "gripper_points": 1000, "knn": 8, "seed": 0}
-
-
-def known_poses(hand, count: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    q = np.tile(hand.rest_q(), (count, 1))
-    q[:, 9:] = rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (count, hand.dof))
-    rotation = Rotation.random(count, random_state=seed).as_matrix()
-    q[:, 3:6], q[:, 6:9], q[:, :3] = rotation[:, :, 0], rotation[:, :, 1], rng.normal(0, 0.05, (count, 3))
-    return q
 
 
 def scipy_ik(hand, targets: np.ndarray, start_q: np.ndarray) -> tuple[np.ndarray, float]:
@@ -73,7 +64,7 @@ def start_pose(hand, targets: np.ndarray) -> np.ndarray:
 
 
 def time_ik(hand, grasps: int, scipy_grasps: int, seed: int) -> dict:
-    q = known_poses(hand, grasps, seed)
+    q = random_poses(hand, grasps, seed)
     targets = hand.keypoint_positions(q)
     normals = np.zeros_like(targets)
     rows = {}

@@ -14,13 +14,13 @@ recomputes and checks it; tests validate every entry).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from gmpp_data.errors import GmppError
+from gmpp_data.paths import sha256_file
 
 REQUIRED = ("name", "model", "description", "paper", "license", "data", "command")
 
@@ -103,14 +103,6 @@ def get_zoo_entry(name: str) -> ZooEntry:
         names = [e.name for e in list_zoo()]
         raise GmppError(f"no zoo entry '{name}' (entries: {', '.join(names) or 'none'})")
     return load_entry(path)
-
-
-def sha256_file(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def zoo_weights(name: str) -> Path:

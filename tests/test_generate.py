@@ -35,6 +35,7 @@ from gmpp_models.generation.generate import (
 )
 from gmpp_models.training import TrainConfig, train
 
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 HANDS = ("proc_pinch2", "proc_tri3")
 OBJECTS = ["primitive+can", "primitive+box_small", "primitive+ball", "primitive+cone", "primitive+capsule"]
 QUICK_IK = IKConfig(iterations=15, initial_poses=2, surface_points=64)

@@ -11,13 +11,7 @@ from gmpp_data.hands import load_hand
 from gmpp_models.generation import IKConfig, kabsch, solve_ik
 
 
-def known_poses(hand, count, seed):
-    rng = np.random.default_rng(seed)
-    q = np.tile(hand.rest_q(), (count, 1))
-    q[:, 9:] = rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (count, hand.dof))
-    rotation = Rotation.random(count, random_state=seed).as_matrix()
-    q[:, 3:6], q[:, 6:9], q[:, :3] = rotation[:, :, 0], rotation[:, :, 1], rng.normal(0, 0.05, (count, 3))
-    return q
+from gmpp_data.hands.poses import random_poses as known_poses
 
 
 def test_kabsch_recovers_a_rigid_motion():

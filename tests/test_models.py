@@ -18,13 +18,7 @@ from gmpp_models.layers import ARHead, Attention, GraphConv, Transformer, knn_gr
 from gmpp_models.losses import dense_contact_labels, geomatch_loss
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tests run two per machine (pytest -n 2): one torch thread each avoids oversubscription stalls."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def batch_for(model, batch_size=3, object_points=64, gripper_points=48, seed=0, **kwargs):
@@ -450,7 +444,7 @@ def test_zoo_entries_are_valid_recipes():
 
 
 def test_zoo_entry_with_weights_loads_and_checks_its_hash(tmp_path, monkeypatch):
-    from gmpp_models.zoo import sha256_file
+    from gmpp_data.paths import sha256_file
 
     model, folder = _saved(tmp_path / "zoo")
     folder.rename(tmp_path / "zoo" / "tiny")

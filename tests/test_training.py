@@ -28,12 +28,7 @@ OBJECTS = ["primitive+can", "primitive+box_small", "primitive+ball", "primitive+
 TINY = {"input_scale": 20.0, "contact_pos_weight": 5.0, "ar_pos_weight": 5.0}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

@@ -25,3 +25,14 @@ def poses_near_surface(hand: Hand, mesh: trimesh.Trimesh, count: int, seed: int,
     q[:, 9:] = rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (count, hand.dof))
     q[:, :3] = target - np.einsum("bij,j->bi", rotation, anchor_rest)
     return q
+
+
+def random_poses(hand: Hand, count: int, seed: int, translation_std: float = 0.05) -> np.ndarray:
+    """(count, 9 + DoF) poses: uniform random root rotation, joints uniform in their limits, root translation
+    normal with `translation_std` (m). IK targets made from them have an exact solution."""
+    rng = np.random.default_rng(seed)
+    q = np.tile(hand.rest_q(), (count, 1))
+    q[:, 9:] = rng.uniform(hand.joint_limits[:, 0], hand.joint_limits[:, 1], (count, hand.dof))
+    rotation = Rotation.random(count, random_state=seed).as_matrix()
+    q[:, 3:6], q[:, 6:9], q[:, :3] = rotation[:, :, 0], rotation[:, :, 1], rng.normal(0, translation_std, (count, 3))
+    return q

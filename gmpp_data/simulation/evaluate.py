@@ -22,10 +22,10 @@ from gmpp_data.errors import GmppError
 from gmpp_data.hands import load_hand
 from gmpp_data.multidex import read_multidex
 from gmpp_data.objects import load_object
+from gmpp_data.paths import sha256_file
 from gmpp_data.simulation.protocols import Protocol
 from gmpp_data.simulation.results import (
     build_results,
-    file_sha256,
     hand_inputs,
     object_inputs,
 )
@@ -115,7 +115,7 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
     records = run_grasps(jobs, settings, workers, on_result)
     finished = time.perf_counter()
     inputs = {
-        "grasps": {"path": str(Path(path).resolve()), "sha256": file_sha256(Path(path)), "records": total_records,
+        "grasps": {"path": str(Path(path).resolve()), "sha256": sha256_file(Path(path)), "records": total_records,
                    "selected": len(jobs), "hands": sorted(hands) if hands else None,
                    "objects": sorted(objects) if objects else None, "max_per_pair": max_per_pair},
         "assets": str(settings.assets) if settings.assets is not None else None,

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gmpp_data.paths import atomic_write
+from gmpp_data.paths import atomic_write, sha256_file
 from gmpp_data.simulation.metrics import diversity, success_rates
 
 RESULTS_FORMAT = "gmpp-simulation-results"
@@ -44,20 +44,12 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
-def file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def hand_inputs(hand, files) -> dict:
     """Provenance of one hand: its source URDF, normalised text, meshes and generated simulation URDF."""
     source = hand.urdf_path
     return {
         "urdf": str(source) if source is not None else None,
-        "urdf_sha256": file_sha256(source) if source is not None and Path(source).is_file() else None,
+        "urdf_sha256": sha256_file(source) if source is not None and Path(source).is_file() else None,
         "normalised_urdf_sha256": hashlib.sha256(hand.urdf_text.encode()).hexdigest(),
         "meshes": dict(sorted(files.mesh_sha256.items())),
         "simulation_urdf_sha256": files.urdf_sha256,

@@ -59,7 +59,7 @@ from gmpp_data.objects import (
     mesh_statistics,
     write_decomposed_urdf,
 )
-from gmpp_data.paths import atomic_write, cache_dir
+from gmpp_data.paths import atomic_write, cache_dir, sha256_file
 from gmpp_data.simulation.protocols import (
     DIRECTIONS,
     HandSettings,
@@ -150,14 +150,6 @@ def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
     return f"# gmpp convex piece\n{vertices}\n{faces}\n".encode()
 
 
-def _file_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _key(payload: dict) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -183,7 +175,7 @@ def hand_mesh_hashes(hand) -> dict[str, str]:
     """sha256 of every mesh file referenced by the hand's normalised URDF (visuals and collisions)."""
     root = etree.fromstring(hand.urdf_text.encode())
     paths = sorted({m.get("filename") for m in root.iter("mesh") if m.get("filename")})
-    return {path: _file_sha256(Path(path)) for path in paths}
+    return {path: sha256_file(Path(path)) for path in paths}
 
 
 def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> HandFiles:
@@ -205,7 +197,7 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
     if urdf.is_file() and meta_path.is_file():
         try:
             meta = json.loads(meta_path.read_text())
-            return HandFiles(hand.name, urdf, _file_sha256(urdf), root, settings.collision, meta["pieces"],
+            return HandFiles(hand.name, urdf, sha256_file(urdf), root, settings.collision, meta["pieces"],
                              meta["masses"], meshes)
         except (OSError, ValueError, KeyError):
             pass  # rebuilt below
@@ -356,7 +348,7 @@ def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFil
             meta = json.loads(meta_path.read_text())
             urdf = folder / meta["urdf"]
             if urdf.is_file():
-                return ObjectFiles(asset.name, urdf, _file_sha256(urdf), asset.sha256, meta["mass"],
+                return ObjectFiles(asset.name, urdf, sha256_file(urdf), asset.sha256, meta["mass"],
                                    meta["pieces_volume"], stats["volume"], stats["volume_source"],
                                    stats["is_watertight"], meta["n_pieces"])
         except (OSError, ValueError, KeyError):
@@ -370,7 +362,7 @@ def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFil
     urdf = write_decomposed_urdf(asset, folder, mass=mass, pieces=pieces)
     meta = {"urdf": urdf.name, "mass": mass, "pieces_volume": pieces_volume, "n_pieces": len(pieces)}
     atomic_write(meta_path, json.dumps(meta, indent=1).encode())
-    return ObjectFiles(asset.name, urdf, _file_sha256(urdf), asset.sha256, mass, pieces_volume, stats["volume"],
+    return ObjectFiles(asset.name, urdf, sha256_file(urdf), asset.sha256, mass, pieces_volume, stats["volume"],
                        stats["volume_source"], stats["is_watertight"], len(pieces))
 
 
