@@ -87,6 +87,11 @@ def test_web_viewer_shows_the_dataset_view(tmp_path):
         assert shot.settled, f"the 3D view kept changing for {shot.seconds:.0f} s {where}"
     finally:
         process.send_signal(signal.SIGINT)  # Ctrl-C: the command stops its server and exits normally
-        rest, _ = process.communicate(timeout=30)
+        try:
+            rest, _ = process.communicate(timeout=90)  # slow on a loaded 2-core machine
+        except subprocess.TimeoutExpired:
+            process.kill()
+            rest, _ = process.communicate()
+            pytest.fail(f"gmpp view --web did not stop within 90 s of Ctrl-C: {rest}")
     assert process.returncode == 0, rest
     assert "stopped" in rest

@@ -190,11 +190,13 @@ def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 
         def ready(pixels: np.ndarray) -> bool:
             return colourful_fraction(pixels) >= min_colourful
     region = region or (slice(None), slice(None))
-    with tempfile.TemporaryDirectory(prefix="gmpp-chromium-") as folder:
+    # Chromium's helper processes may still write to the profile while they exit: ignore what they leave behind
+    with tempfile.TemporaryDirectory(prefix="gmpp-chromium-", ignore_cleanup_errors=True) as folder:
         profile = Path(folder)
         command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
                    f"--window-size={size[0]},{size[1]}", "about:blank"]
-        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                   start_new_session=True)
         devtools = None
         try:
             devtools = DevTools(_devtools_page(process, profile, timeout=30.0))
@@ -216,7 +218,7 @@ def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 
         finally:
             if devtools is not None:
                 devtools.close()
-            stop_process(process)
+            stop_process(process, group=True)
 
 
 def rrd_screenshot(rrd: Path, out: Path, size: tuple[int, int] = (1600, 1000), port: int | None = None,

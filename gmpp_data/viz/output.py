@@ -24,6 +24,7 @@ import contextlib
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -226,16 +227,26 @@ def free_port_pair() -> int:
     raise GmppError(f"found no two free neighbouring ports on {LOCALHOST}")
 
 
-def stop_process(process: subprocess.Popen, grace: float = 10.0) -> None:
-    """Terminate a child and wait for it; kill it when it is still there after `grace` s."""
-    if process.poll() is not None:
+def stop_process(process: subprocess.Popen, grace: float = 10.0, group: bool = False) -> None:
+    """Terminate a child (with `group`: its whole process group, e.g. Chromium and its helpers, started with
+    start_new_session=True) and wait for it; kill it when it is still there after `grace` s."""
+
+    def send(sig) -> None:
+        try:
+            os.killpg(process.pid, sig) if group else process.send_signal(sig)
+        except ProcessLookupError:
+            pass
+
+    if process.poll() is not None and not group:
         return
-    process.terminate()
+    send(signal.SIGTERM)
     try:
         process.wait(grace)
     except subprocess.TimeoutExpired:
-        process.kill()
+        send(signal.SIGKILL)
         process.wait()
+    if group:
+        send(signal.SIGKILL)  # helpers that outlived the main process
 
 
 def check_web_ports(port: int) -> None:
