@@ -354,6 +354,8 @@ def show(scene: Scene, output: Output, echo: Callable[[str], None] = print) -> N
         echo(f"{scene.summary}: serving the web viewer at {server.url}")
         echo(f"(bound to {LOCALHOST} only: from another machine, forward ports {output.port or WEB_PORT} and "
              f"{(output.port or WEB_PORT) + 1} over ssh; Ctrl-C stops)")
+        # Ctrl-C must stop it even when started by a parent that ignores SIGINT (Python then installs no handler)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             code = server.process.wait()
         except KeyboardInterrupt:

@@ -41,8 +41,11 @@ class IKConfig:
     translation_bound: |t_i| <= this (m; GeoMatch: 0.5).
     initial_poses: starting poses per grasp ("gmpp"; "geomatch" always uses 1): the heuristic one, then
         `initial_poses - 1` random ones for the grasps the first leaves above `restart_below` RMS error.
-    penetration_weight: weight of the penetration residuals relative to the keypoint residuals ("gmpp").
-    surface_points: hand surface points tested for penetration ("gmpp").
+    penetration_weight: weight of the penetration residuals relative to the keypoint residuals ("gmpp"). Contacts a
+        model predicts are rarely all reachable, and the keypoint term then pulls fingers into thin objects: at 3
+        the demo's grasps penetrated 8.4 mm (the simulator's check), at 30 1.5 mm.
+    surface_points: hand surface points tested for penetration ("gmpp"); 256 missed the deepest points (6.2 mm
+        at weight 30), 1024 matches the simulator's check.
     seed: seeds the extra initial poses.
     """
 
@@ -52,8 +55,8 @@ class IKConfig:
     translation_bound: float = 0.5
     initial_poses: int = 6
     restart_below: float = 0.001
-    penetration_weight: float = 3.0
-    surface_points: int = 256
+    penetration_weight: float = 30.0
+    surface_points: int = 1024
     seed: int = 0
 
     def __post_init__(self):
