@@ -21,7 +21,7 @@ keypoint distance, m) and its penetration depth.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -44,8 +44,10 @@ class IKConfig:
     penetration_weight: weight of the penetration residuals relative to the keypoint residuals ("gmpp"). Contacts a
         model predicts are rarely all reachable, and the keypoint term then pulls fingers into thin objects: at 3
         the demo's grasps penetrated 8.4 mm (the simulator's check), at 30 1.5 mm.
-    surface_points: hand surface points tested for penetration ("gmpp"); 256 missed the deepest points (6.2 mm
-        at weight 30), 1024 matches the simulator's check.
+    surface_points: hand surface points tested for penetration during the search over starts ("gmpp").
+    refine_points / refine_iterations: the best start of each grasp is then refined against this many points
+        ("gmpp"): 256 points alone miss the deepest ones (6.2 mm at weight 30 in the simulator's check), 1024
+        match it; searching with 256 and refining with 1024 costs little more than 256 alone.
     seed: seeds the extra initial poses.
     """
 
@@ -56,14 +58,16 @@ class IKConfig:
     initial_poses: int = 6
     restart_below: float = 0.001
     penetration_weight: float = 30.0
-    surface_points: int = 1024
+    surface_points: int = 256
+    refine_points: int = 1024
+    refine_iterations: int = 15
     seed: int = 0
 
     def __post_init__(self):
         if self.preset not in IK_PRESETS:
             raise GmppError(f"unknown IK preset '{self.preset}' (use {', '.join(IK_PRESETS)})")
-        if self.iterations < 1 or self.initial_poses < 1 or self.surface_points < 1:
-            raise GmppError("IK config: iterations, initial_poses and surface_points must be positive")
+        if self.iterations < 1 or self.initial_poses < 1 or self.surface_points < 1 or self.refine_iterations < 0:
+            raise GmppError("IK config: iterations, initial_poses and surface_points must be positive, refine_iterations >= 0")
 
 
 @dataclass
@@ -218,14 +222,7 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     batch = len(contacts)
     targets = contacts + config.normal_offset * normals
     w = np.ones(contacts.shape[:2]) if weights is None else np.asarray(weights, np.float64)
-    surface = None
-    if config.preset == "gmpp" and sdf is not None:
-        from gmpp_data.hands import rest_pose_cloud
-
-        cloud = rest_pose_cloud(hand, count=config.surface_points, seed=config.seed)
-        frames = np.linalg.inv(hand.link_transforms(cloud.rest_q)[0][cloud.link_index])
-        local = np.einsum("pij,pj->pi", frames[:, :3, :3], cloud.points.astype(np.float64)) + frames[:, :3, 3]
-        surface = (torch.as_tensor(cloud.link_index.astype(np.int64)), torch.as_tensor(local))
+    surface = _surface(hand, config.surface_points, config.seed) if config.preset == "gmpp" and sdf is not None else None
     problem = _Problem(hand, torch.as_tensor(targets), torch.as_tensor(w), sdf if surface is not None else None, surface, config.penetration_weight)
     rng = np.random.default_rng(config.seed)
     x, base = _levenberg_marquardt(problem, _initial_poses(hand, targets, w, 1, rng), config)
@@ -242,6 +239,11 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     best = _cost(problem, x, base).argmin(dim=1)  # the best start of each grasp
     rows = torch.arange(batch)
     x_best, base_best = x[rows, best], base[rows, best]
+    if surface is not None and config.refine_iterations and config.refine_points > config.surface_points:
+        surface = _surface(hand, config.refine_points, config.seed)
+        dense = _Problem(hand, torch.as_tensor(targets), torch.as_tensor(w), sdf, surface, config.penetration_weight)
+        refined = _levenberg_marquardt(dense, (x_best[:, None], base_best[:, None]), replace(config, iterations=config.refine_iterations))
+        x_best, base_best = refined[0][:, 0], refined[1][:, 0]
     q = problem.pose(x_best, base_best)  # (B, 9 + D)
     frames = problem.kinematics.link_transforms(q)
     keypoints = _apply(frames, problem.keypoint_link, problem.keypoint_local)
@@ -251,6 +253,16 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
         points = _apply(frames, *surface)
         penetration = torch.relu(-sdf(points.float())).amax(dim=-1).double().numpy()
     return IKResult(q.numpy(), error.pow(2).mean(-1).sqrt().numpy(), error.amax(-1).numpy(), penetration, config.preset)
+
+
+def _surface(hand, count: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(link index, link-local points) of `count` rest-pose hand surface points, for the penetration term."""
+    from gmpp_data.hands import rest_pose_cloud
+
+    cloud = rest_pose_cloud(hand, count=count, seed=seed)
+    frames = np.linalg.inv(hand.link_transforms(cloud.rest_q)[0][cloud.link_index])
+    local = np.einsum("pij,pj->pi", frames[:, :3, :3], cloud.points.astype(np.float64)) + frames[:, :3, 3]
+    return torch.as_tensor(cloud.link_index.astype(np.int64)), torch.as_tensor(local)
 
 
 def _cost(problem: _Problem, x: torch.Tensor, base: torch.Tensor) -> torch.Tensor:
