@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import tempfile
 from pathlib import Path
-from typing import BinaryIO, Callable
+from typing import BinaryIO, Callable, Iterator
 
 
 def cache_dir(*parts: str) -> Path:
@@ -31,13 +32,22 @@ def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], None], skip_unch
     path = Path(path)
     if skip_unchanged and isinstance(data, bytes) and path.is_file() and path.read_bytes() == data:
         return
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        if isinstance(data, bytes):
+            handle.write(data)
+        else:
+            data(handle)
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temp file beside `path` for writers that want a file name (h5py, rerun): it replaces `path` when the
+    block ends normally and is removed when it raises, so `path` is only ever old or complete."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as handle:
-            if isinstance(data, bytes):
-                handle.write(data)
-            else:
-                data(handle)
+        yield Path(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -51,3 +61,8 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
+
+
+def safe_name(name: str, keep: str = "._-") -> str:
+    """`name` as a file or folder name: letters, digits and the characters in `keep`; anything else becomes _."""
+    return "".join(c if c.isalnum() or c in keep else "_" for c in name)

@@ -16,14 +16,12 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
-import os
 import platform
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from gmpp_data.paths import atomic_write, sha256_file
+from gmpp_data.paths import atomic_path, atomic_write, sha256_file
 from gmpp_data.simulation.metrics import diversity, success_rates
 
 RESULTS_FORMAT = "gmpp-simulation-results"
@@ -150,11 +148,5 @@ def write_trajectories(path: Path, records: list[dict], hands: dict, protocol, r
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")  # h5py wants a path
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp:  # h5py wants a file name
+        write(str(tmp))

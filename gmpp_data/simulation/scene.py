@@ -59,7 +59,7 @@ from gmpp_data.objects import (
     mesh_statistics,
     write_decomposed_urdf,
 )
-from gmpp_data.paths import atomic_write, cache_dir, sha256_file
+from gmpp_data.paths import atomic_write, cache_dir, safe_name, sha256_file
 from gmpp_data.simulation.protocols import (
     DIRECTIONS,
     HandSettings,
@@ -192,7 +192,7 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
     shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
                                                   "hull_tolerance", "max_hull_vertices", "density", "min_link_mass")}
     key = _key({"format": SCENE_FORMAT, "urdf": hand.urdf_text, "meshes": meshes, "root": root, **shaping})
-    folder = cache_dir("simulation", "hands", f"{_safe(hand.name)}-{key[:20]}")
+    folder = cache_dir("simulation", "hands", f"{safe_name(hand.name)}-{key[:20]}")
     urdf, meta_path = folder / "hand.urdf", folder / "meta.json"
     if urdf.is_file() and meta_path.is_file():
         try:
@@ -215,7 +215,7 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
             for element in declared:
                 link.remove(element)
             for i, piece in enumerate(pieces):
-                filename = f"{_safe(name)}_{i:03d}.obj"
+                filename = f"{safe_name(name)}_{i:03d}.obj"
                 atomic_write(folder / filename, _obj_bytes(piece), skip_unchanged=True)
                 _append_collision(link, filename, f"{name}_piece_{i:03d}")
         elif settings.collision == "none":
@@ -236,10 +236,6 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
     atomic_write(urdf, text)  # last: an existing URDF always refers to complete pieces
     return HandFiles(hand.name, urdf, hashlib.sha256(text).hexdigest(), root, settings.collision, pieces_of,
                      masses, meshes)
-
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
 
 
 def _append_collision(link, filename: str, name: str) -> None:
@@ -341,7 +337,7 @@ def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFil
     shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
                                                   "hull_tolerance", "max_hull_vertices", "density")}
     key = _key({"format": SCENE_FORMAT, "source": asset.sha256, "name": asset.name, **shaping})
-    folder = cache_dir("simulation", "objects", f"{_safe(asset.name)}-{key[:20]}")
+    folder = cache_dir("simulation", "objects", f"{safe_name(asset.name)}-{key[:20]}")
     meta_path = folder / "meta.json"
     if meta_path.is_file():
         try:

@@ -40,7 +40,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from gmpp_data.errors import GmppError
-from gmpp_data.paths import cache_dir
+from gmpp_data.paths import atomic_path, cache_dir
 
 LOCALHOST = "127.0.0.1"
 NATIVE_PORT = 9876  # rerun's default viewer port: an open viewer is reused
@@ -181,18 +181,13 @@ def save_recording(scene: Scene, path: Path) -> Path:
     """Log `scene` into `path` (.rrd), atomically: nothing is left behind when logging fails."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-    os.close(fd)
     rec = new_recording(scene)
-    try:
-        rec.save(tmp)
-        _log_scene(rec, scene)
-        rec.disconnect()  # closes the file and writes its footer
-        os.replace(tmp, path)
-    except BaseException:
-        rec.disconnect()
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path, suffix=".partial") as tmp:
+        try:
+            rec.save(str(tmp))
+            _log_scene(rec, scene)
+        finally:
+            rec.disconnect()  # closes the file and writes its footer
     return path
 
 

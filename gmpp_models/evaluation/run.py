@@ -20,6 +20,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gmpp_data.errors import GmppError
+from gmpp_data.paths import safe_name
 from gmpp_models.evaluation.stats import wilson_interval
 from gmpp_models.generation.generate import GenerationConfig, generate_grasps, with_seed, write_generated
 
@@ -132,7 +133,7 @@ def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, gener
     from gmpp_data.simulation import evaluate_grasp_file
     from gmpp_data.simulation.results import write_results
 
-    folder = out / safe_name(method.label) / f"seed_{seed}"
+    folder = out / label_folder(method.label) / f"seed_{seed}"
     done = folder / "done.json"
     key = _settings_key(method, protocol, protocol_spec.sha256, generation, seed, inputs)
     if done.is_file():
@@ -194,6 +195,6 @@ def _mean(values) -> float | None:
     return float(np.mean(values)) if values else None
 
 
-def safe_name(label: str) -> str:
-    """A label as a folder name."""
-    return "".join(c if c.isalnum() or c in "-_.+" else "_" for c in label)
+def label_folder(label: str) -> str:
+    """A method or row label as a folder name (+ is kept, as in object names)."""
+    return safe_name(label, keep="-_.+")

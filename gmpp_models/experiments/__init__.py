@@ -21,7 +21,7 @@ from typing import Callable
 import yaml
 
 from gmpp_data.errors import GmppError
-from gmpp_models.evaluation.run import safe_name
+from gmpp_models.evaluation.run import label_folder
 
 RECIPES = Path(__file__).parent / "recipes"
 SPLITS = ("holdout", "objects")
@@ -111,7 +111,7 @@ def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int =
             model = row.model + suffix
             if not is_model(model):
                 raise GmppError(f"experiment '{recipe.name}': row '{row.label}' needs model '{model}', which is not registered")
-            folder = Path(out) / "train" / split / safe_name(row.label)
+            folder = Path(out) / "train" / split / label_folder(row.label)
             folders[row.label] = folder
             config = TrainConfig(data=str(data), model=model, out=str(folder), split=split, seed=seed,
                                  init_encoders=str(folders[row.init_encoders] / "model") if row.init_encoders else None,

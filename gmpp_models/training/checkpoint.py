@@ -25,15 +25,14 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from gmpp_data.errors import GmppError
+from gmpp_data.paths import atomic_write
 from gmpp_models.pretrained import save_pretrained
 
 LATEST = "latest.json"
 
 
 def _atomic_json(path: Path, data) -> None:
-    temporary = path.with_name(f".{path.name}.partial")
-    temporary.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(temporary, path)
+    atomic_write(path, (json.dumps(data, indent=2) + "\n").encode())
 
 
 def rng_state() -> tuple[dict, dict]:
