@@ -60,6 +60,24 @@ def test_optimisation_lowers_energy_and_is_deterministic():
     np.testing.assert_array_equal(result.contacts, again.contacts)
 
 
+def test_joints_stay_within_their_limits_without_the_limit_penalty():
+    """Proposals are projected onto the joint limits: with the limit energy switched off and every joint given a
+    1 mrad window (which the contact term would leave within a step or two), every joint ends inside its window."""
+    from dataclasses import replace
+
+    from gmpp_data.synthesis.energy import EnergyWeights
+
+    hand, ball = load_hand("proc_tri3"), load_object("primitive+ball")
+    geometry = hand_geometry(hand)
+    middle = (geometry.lower + geometry.upper) / 2
+    narrow = replace(geometry, lower=middle - 5e-4, upper=middle + 5e-4)
+    config = SynthesisConfig(restarts=8, iterations=40, weights=replace(EnergyWeights(), joints=0.0))
+    joints = optimise(narrow, object_sdf(ball), ball.mesh, config, seed=1).q[:, 9:]
+    lower, upper = middle.numpy() - 5e-4, middle.numpy() + 5e-4
+    assert np.all(joints >= lower - 1e-6) and np.all(joints <= upper + 1e-6)
+    assert np.isclose(joints, lower, atol=1e-6).any() or np.isclose(joints, upper, atol=1e-6).any()  # pressed against a limit
+
+
 @pytest.fixture(scope="module")
 def synthesised(tmp_path_factory):
     out = tmp_path_factory.mktemp("synth")
@@ -83,6 +101,24 @@ def test_kept_grasps_touch_without_penetrating_and_pass_resimulation(synthesised
         assert float(torch.relu(-sdf(surface)).max()) < rule.penetration + 2e-3  # dense mesh sample, not the optimiser's points
     results, _ = evaluate_grasp_file(path, None, load_protocol("gendexgrasp"), seed=7)
     assert results["success_rate"]["overall"] >= 0.9
+
+
+def test_physics_filter_keeps_what_holds_under_every_seed(synthesised):
+    """With two seeds a grasp passes only if it holds under the batch's seed and the next one: the filter's
+    answer equals the AND of two single-seed runs (kept grasps shifted 0-24 mm, so that some are marginal)."""
+    from gmpp_data.synthesis.pipeline import SimulationFilter
+
+    out, _ = synthesised
+    grasps = read_multidex(out / "proc_pinch2" / "proc_pinch2.pt", q_dims={"proc_pinch2": 13})
+    q = np.stack([g for g, o in zip(grasps.q, grasps.object_names) if o == "primitive+box_small"]).astype(np.float64)
+    rng = np.random.default_rng(0)
+    shifted = np.repeat(q[:2], 5, axis=0)
+    directions = rng.normal(size=(len(shifted), 3))
+    shifted[:, :3] += directions / np.linalg.norm(directions, axis=1, keepdims=True) * np.tile(np.arange(0, 0.025, 0.006), 2)[:, None]
+    once = [SimulationFilter("proc_pinch2", "gendexgrasp", seeds=1)("primitive+box_small", shifted, seed) for seed in (11, 12)]
+    twice = SimulationFilter("proc_pinch2", "gendexgrasp", seeds=2)("primitive+box_small", shifted, 11)
+    np.testing.assert_array_equal(twice, once[0] & once[1])
+    assert twice.any() and not twice.all()
 
 
 def test_same_seed_same_file(synthesised, tmp_path):

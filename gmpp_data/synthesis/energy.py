@@ -6,7 +6,8 @@ Terms (per grasp, following DexGraspNet / DFC):
            the contacts: equal normal forces at the contacts then balance (zero net force and torque);
   E_pen    sum of the depths of hand surface points inside the object (SDF < 0);
   E_spen   self-penetration: hand surface points of two links that share no joint closer than `self_margin`;
-  E_joints how far joints are beyond their limits.
+  E_joints how far joints are beyond their limits (zero inside the optimiser, which projects every proposal
+           onto the limits; kept so that the energy of any q, e.g. a MultiDex grasp, can be scored).
 Contact candidates are hand surface points on the inner side (facing the grasp centre at the rest pose) of
 the fingers and palm, or a user's list (GenDexGrasp's contact_<hand>.json vertex indices).
 """

@@ -2,7 +2,10 @@
 
 Each step proposes, for every restart at once, an RMSProp-scaled gradient step on q and, with probability
 `switch_probability` per contact, a new contact candidate; the proposal is accepted with the Metropolis rule
-at a temperature that decays geometrically. Restarts start around the object: the hand's approach direction
+at a temperature that decays geometrically. Proposals are projected onto the joint limits: with the limit penalty
+alone (weight 1 per radian against 100 per metre of contact distance) the contact term pulled Robotiq-3F's
+joints up to 0.2 rad past their limits, and the simulator, which enforces them, then held a different grasp.
+Restarts start around the object: the hand's approach direction
 (palm -> grasp centre) points at the object from a random direction, with random roll, jitter and a slightly
 open hand. Everything is seeded.
 """
@@ -129,6 +132,7 @@ def optimise(geometry: HandGeometry, sdf: ObjectSDF, mesh: trimesh.Trimesh, conf
         temperature = config.temperature * (config.final_temperature / config.temperature) ** progress
         square = 0.98 * square + 0.02 * gradient**2
         proposal = q - step_size * gradient / (square.sqrt() + 1e-6)
+        proposal = torch.cat([proposal[:, :9], torch.clamp(proposal[:, 9:], geometry.lower, geometry.upper)], dim=1)
         switch = torch.rand(contacts.shape, generator=generator) < config.switch_probability
         proposed_contacts = torch.where(switch, torch.randint(candidates, contacts.shape, generator=generator), contacts)
         new_energy, new_gradient = evaluate(proposal, proposed_contacts)

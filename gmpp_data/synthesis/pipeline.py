@@ -2,7 +2,9 @@
 
 For each object, batches of `config.restarts` grasps are annealed (optimizer.py) until `per_object` grasps are
 kept or `max_batches` batches were tried. A grasp is kept when its contacts touch the surface, the hand does not
-penetrate the object or itself, and (with a protocol) it passes the physics test. Each object's kept grasps are
+penetrate the object or itself, and (with a protocol) it passes the physics test under `physics_seeds` seeds:
+a grasp that holds under one seed only is marginal (Robotiq-3F's single-seed survivors passed re-simulation
+87.5 % of the time, its two-seed survivors 95 %). Each object's kept grasps are
 written to `<out>/<hand>/parts/<object>.npz` as soon as the object is done, so an interrupted run resumes at the
 next object; the MultiDex file `<out>/<hand>/<hand>.pt` is assembled from the parts at the end.
 """
@@ -54,18 +56,27 @@ PhysicsFilter = Callable[[str, np.ndarray, int], np.ndarray]
 
 @dataclass(frozen=True)
 class SimulationFilter:
-    """A PhysicsFilter running a `gmpp simulate` protocol in this process (picklable, for worker processes)."""
+    """A PhysicsFilter running a `gmpp simulate` protocol in this process (picklable, for worker processes): a
+    grasp passes when it holds under each of `seeds` simulator seeds (seed, seed + 1, ...; later seeds only
+    re-test the survivors)."""
 
     hand: str
     protocol: str
     assets: Path | None = None
+    seeds: int = 1
 
     def __call__(self, object_name: str, q: np.ndarray, seed: int) -> np.ndarray:
         from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
 
-        settings = RunSettings(load_protocol(self.protocol), self.assets, int(seed))
-        jobs = [GraspJob(i, self.hand, object_name, tuple(float(v) for v in row)) for i, row in enumerate(q)]
-        return np.array([record["success"] for record in run_grasps(jobs, settings, workers=1)], dtype=bool)
+        passed = np.ones(len(q), dtype=bool)
+        for offset in range(self.seeds):
+            rows = np.flatnonzero(passed)
+            if not len(rows):
+                break
+            settings = RunSettings(load_protocol(self.protocol), self.assets, int(seed) + offset)
+            jobs = [GraspJob(int(i), self.hand, object_name, tuple(float(v) for v in q[i])) for i in rows]
+            passed[rows] = [record["success"] for record in run_grasps(jobs, settings, workers=1)]
+        return passed
 
 
 def synthesize_object(
@@ -102,20 +113,24 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
     return int.from_bytes(digest[:4], "little")
 
 
-def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int) -> str:
-    payload = json.dumps([hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches], sort_keys=True, default=str)
+def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
+                physics_seeds: int) -> str:
+    payload = json.dumps([hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds],
+                         sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
 def synthesize(
     hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
     config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
-    max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1,
+    max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1, physics_seeds: int = 2,
     on_object: Callable[[ObjectResult, bool], None] | None = None,
 ) -> dict:
     """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
-    those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only), write
-    `<out>/<hand>/<hand>.pt`. Returns a summary."""
+    those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only) under `physics_seeds`
+    seeds, write `<out>/<hand>/<hand>.pt`. Returns a summary."""
+    if physics_seeds < 1:
+        raise GmppError(f"physics_seeds must be at least 1, got {physics_seeds}")
     hand = load_hand(hand_name, assets)
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
@@ -126,8 +141,8 @@ def synthesize(
     folder = Path(out) / hand.name
     parts = folder / "parts"
     parts.mkdir(parents=True, exist_ok=True)
-    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches)
-    physics = SimulationFilter(hand.name, protocol, assets) if protocol is not None else None
+    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds)
+    physics = SimulationFilter(hand.name, protocol, assets, physics_seeds) if protocol is not None else None
     results: dict[str, ObjectResult] = {}
     todo = []
     for name in objects:
@@ -150,7 +165,7 @@ def synthesize(
     path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names))
     tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
-        "hand": hand.name, "out": str(path), "protocol": protocol, "objects": {r.object: len(r.q) for r in ordered},
+        "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "objects": {r.object: len(r.q) for r in ordered},
         "tried": tried, "passed_geometry": sum(r.passed_geometry for r in ordered), "kept": kept,
         "yield": kept / tried if tried else 0.0, "cpu_seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
         "joint_diversity": float(np.std(q[:, 9:], axis=0, ddof=1).mean()) if kept > 1 else 0.0,
