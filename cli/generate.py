@@ -42,7 +42,7 @@ def _progress() -> Progress:
 
 @handles_errors
 def generate(
-    model: str = typer.Option(..., "--model", help="Checkpoint folder, training run folder, zoo:NAME, or 'random' (the random-contact baseline)."),
+    model: str = typer.Option(..., "--model", help="Checkpoint folder, training run folder, zoo:NAME, or a baseline: 'random' (random contacts) or 'dataset' (the --data file's own grasps' contacts)."),
     hand: str = typer.Option(..., "--hand", help="Hand to generate for (any hand gmpp can load)."),
     objects: List[str] = typer.Option(..., "--objects", help="Objects (comma-separated or repeated)."),
     out: Path = typer.Option(..., "--out", help="MultiDex .pt to write; <stem>.generation.json gets contacts and IK residuals."),
@@ -94,7 +94,7 @@ def evaluate(
     out: Path = typer.Option(..., "--out", help="Folder for grasps, simulation results, report.json and table.md/.csv/.png."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
     protocol: str = typer.Option("gendexgrasp", "--protocol", help="Simulation protocol preset (gendexgrasp, dro) or YAML file."),
-    baseline: Optional[List[str]] = typer.Option(None, "--baseline", help="Add a baseline row: 'random' (random contacts, same IK and simulator)."),
+    baseline: Optional[List[str]] = typer.Option(None, "--baseline", help="Add a baseline row, same IK and simulator: 'random' (random contacts) or 'dataset' (the dataset's own grasps' contacts: the ceiling)."),
     label: Optional[List[str]] = typer.Option(None, "--label", help="Row label per --model (default: the model's registry name)."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),
     objects: Optional[List[str]] = typer.Option(None, "--objects", help="Evaluate on these objects instead of each split's test objects."),
@@ -108,16 +108,16 @@ def evaluate(
 ):
     """Run the paper's evaluation (held-out hand x unseen objects x 4 grasps, simulated) and write its table."""
     from gmpp_models.evaluation import Method, evaluate as run_evaluation, write_tables
-    from gmpp_models.generation.generate import load_source
+    from gmpp_models.generation.generate import BASELINES, load_source
 
     models, baselines, labels = model or [], baseline or [], label or []
     if not models and not baselines:
         raise GmppError("give at least one --model or --baseline")
     if labels and len(labels) != len(models):
         raise GmppError(f"{len(labels)} --label for {len(models)} --model")
-    unknown = [b for b in baselines if b != "random"]
+    unknown = [b for b in baselines if b not in BASELINES]
     if unknown:
-        raise GmppError(f"unknown baseline '{unknown[0]}' (use random)")
+        raise GmppError(f"unknown baseline '{unknown[0]}' (use {' or '.join(BASELINES)})")
     hands, object_names = split_names(hand), split_names(objects)
     methods, inputs = [], None
     for i, path in enumerate(models):

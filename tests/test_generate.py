@@ -27,6 +27,7 @@ from gmpp_models.generation.generate import (
     AssetInputs,
     DatasetInputs,
     GenerationConfig,
+    dataset_contacts,
     generate_grasps,
     model_contacts,
     random_contacts,
@@ -89,6 +90,37 @@ def test_random_contacts_are_seeded_and_in_range():
     b = random_contacts(100, 6, 4, np.random.default_rng(1))
     assert a.index.shape == (4, 6) and a.index.min() >= 0 and a.index.max() < 100 and a.active.all()
     np.testing.assert_array_equal(a.index, b.index)
+
+
+def test_dataset_contacts_are_the_stored_grasps_nearest_points(small_data):
+    """The 'dataset' baseline's contacts: for a grasp of the pair, each keypoint's nearest object cloud point,
+    recomputed here from the grasp's q by FK."""
+    import h5py
+
+    inputs = DatasetInputs(small_data)
+    hand = load_hand("proc_tri3")
+    with h5py.File(small_data, "r") as file:
+        names = [n.decode() for n in file["object_names"][...]]
+        rows = np.flatnonzero(file["grasps/proc_tri3/object_index"][...] == names.index("primitive+cone"))
+        q = file["grasps/proc_tri3/q"][...][rows].astype(np.float64)
+    points = inputs.object("primitive+cone")["points"]
+    keypoints = hand.keypoint_positions(q)  # (G, N, 3), object frame
+    nearest = np.linalg.norm(keypoints[:, :, None] - points[None, None], axis=-1).argmin(-1)
+    contacts = dataset_contacts(inputs, "proc_tri3", "primitive+cone", len(rows), np.random.default_rng(0))
+    assert sorted(map(tuple, contacts.index)) == sorted(map(tuple, nearest))  # all grasps, each once
+    more = dataset_contacts(inputs, "proc_tri3", "primitive+cone", 5 * len(rows), np.random.default_rng(0))
+    assert len(more.index) == 5 * len(rows) and set(map(tuple, more.index)) == set(map(tuple, nearest))
+    none = dataset_contacts(inputs, "proc_tri3", "primitive+marker", 4, np.random.default_rng(0))  # not in the dataset
+    assert none.index.shape == (0, len(hand.keypoints))
+
+    class NoGrasps(DatasetInputs):
+        def grasp_contacts(self, hand, object_name):
+            return super().grasp_contacts(hand, "primitive+marker")
+
+    with pytest.raises(GmppError, match="no grasps of proc_tri3"):
+        generate_grasps("dataset", "proc_tri3", ["primitive+cone"], NoGrasps(small_data), GenerationConfig(ik=QUICK_IK))
+    with pytest.raises(GmppError, match="pass --data"):
+        dataset_contacts(AssetInputs(None, {}), "proc_tri3", "primitive+cone", 4, np.random.default_rng(0))
 
 
 def test_model_contacts_are_the_models_decoding(trained, small_data):
@@ -203,6 +235,10 @@ def test_cli_generate_and_eval(trained, small_data, tmp_path):
                                  "--ranks", "0", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(tmp_path / "ev")])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "ev" / "table.md").is_file() and "| random |" in result.output
+    result = runner.invoke(app, ["eval", "--baseline", "dataset", "--hand", "proc_pinch2", "--data", str(small_data), "--objects", "primitive+cone",
+                                 "--ranks", "0", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(tmp_path / "ev2")])
+    assert result.exit_code == 0, result.output
+    assert "| dataset |" in result.output
 
 
 @pytest.mark.parametrize("args,message", [

@@ -29,8 +29,8 @@ REPORT_FORMAT = "gmpp-eval"
 
 @dataclass
 class Method:
-    """One row of the table: per hand, the contact source that grasps with it (a trained model, or "random"),
-    and the objects. The paper's rows join one model per held-out hand (`merge_methods`)."""
+    """One row of the table: per hand, the contact source that grasps with it (a trained model, or a baseline
+    name: "random", "dataset"), and the objects. The paper's rows join one model per held-out hand (`merge_methods`)."""
 
     label: str
     sources: dict[str, object]

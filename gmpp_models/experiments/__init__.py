@@ -76,9 +76,11 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     if not rows:
         raise GmppError(f"{path}: no rows")
     hands = raw["hands"] if raw["hands"] == "all" else tuple(raw["hands"])
-    unknown_baselines = [b for b in raw.get("baselines") or [] if b != "random"]
+    from gmpp_models.generation.generate import BASELINES
+
+    unknown_baselines = [b for b in raw.get("baselines") or [] if b not in BASELINES]
     if unknown_baselines:
-        raise GmppError(f"{path}: unknown baseline '{unknown_baselines[0]}' (use random)")
+        raise GmppError(f"{path}: unknown baseline '{unknown_baselines[0]}' (use {' or '.join(BASELINES)})")
     return Recipe(str(raw["name"]), str(raw.get("description", "")), str(raw.get("paper", "")), raw["split"], hands, tuple(rows),
                   tuple(raw.get("baselines") or ()), dict(raw.get("eval") or {}), dict(raw.get("scales") or {"paper": {}}), str(path))
 

@@ -25,6 +25,10 @@ from gmpp_data.errors import GmppError
 from gmpp_models.generation.ik import IKConfig, solve_ik
 
 GEOMATCH_RANKS = (0, 20, 50, 100)
+BASELINES = {
+    "random": "random contacts: every keypoint on a uniformly random object point",
+    "dataset": "the dataset's own grasps' contacts (GeoMatch labels) of the same hand and object: the ceiling of IK and simulator",
+}
 STATIC_HAND_KEYS = ("points", "normals", "knn", "link_index", "keypoint_link", "keypoint_point_index", "node_features", "adjacency", "node_mask")
 STATIC_OBJECT_KEYS = ("points", "normals", "knn")
 
@@ -80,6 +84,22 @@ class DatasetInputs:
 
     def object(self, name: str) -> dict:
         return self._read("objects", name, STATIC_OBJECT_KEYS, self.objects)
+
+    def grasp_contacts(self, hand: str, object_name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(index (G, N), active (G, N)): the top contact and contact flag of each keypoint of every stored grasp
+        of `hand` on `object_name` (G may be 0)."""
+        from gmpp_data.dataset import open_dataset
+
+        if hand not in self.hands:
+            raise GmppError(f"{self.path}: no hand '{hand}' (stored: {', '.join(self.hands)})")
+        with open_dataset(self.path) as file:
+            names = [n.decode() if isinstance(n, bytes) else str(n) for n in file["object_names"][...]]
+            group = file[f"grasps/{hand}"]
+            rows = np.flatnonzero(group["object_index"][...] == names.index(object_name)) if object_name in names else np.zeros(0, dtype=int)
+            if not len(rows):
+                keypoints = group["contact_index"].shape[1]
+                return np.zeros((0, keypoints), dtype=np.int64), np.zeros((0, keypoints), dtype=bool)
+            return group["contact_index"][rows, :, 0].astype(np.int64), group["contact_active"][rows].astype(bool)
 
     def _read(self, group: str, name: str, keys: tuple, known: list[str]) -> dict:
         from gmpp_data.dataset import open_dataset
@@ -149,6 +169,18 @@ def random_contacts(num_points: int, num_keypoints: int, count: int, rng: np.ran
     return Contacts(index, np.ones_like(index, dtype=bool), np.full(count, -1))
 
 
+def dataset_contacts(inputs, hand: str, object_name: str, count: int, rng: np.random.Generator) -> Contacts:
+    """The dataset baseline: the contacts of `count` of the stored grasps of this hand and object (drawn without
+    replacement while there are enough); none when the dataset has no grasp of the pair."""
+    if not hasattr(inputs, "grasp_contacts"):
+        raise GmppError("the 'dataset' baseline reads the dataset's grasps: pass --data FILE.h5")
+    index, active = inputs.grasp_contacts(hand, object_name)
+    if len(index):
+        rows = rng.choice(len(index), size=count, replace=len(index) < count)
+        index, active = index[rows], active[rows]
+    return Contacts(index, active, np.full(len(index), -1))
+
+
 # ------------------------------------------------------------------------------------------ generation
 @dataclass
 class GeneratedGrasps:
@@ -196,8 +228,8 @@ def _quantile_mm(values: np.ndarray, q: float) -> float | None:
 
 def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs, config: GenerationConfig = GenerationConfig(),
                     assets: Path | None = None, on_object: Callable[[str], None] | None = None) -> GeneratedGrasps:
-    """Grasps of `hand_name` on each object: contacts from `source` (a GraspModel, or "random" for the
-    baseline), then one IK batch per object.
+    """Grasps of `hand_name` on each object: contacts from `source` (a GraspModel, or a baseline name of
+    BASELINES), then one IK batch per object.
 
     inputs: DatasetInputs or AssetInputs (the model's clouds and graphs); assets: for the hand's and objects'
     meshes (IK's hand model and the "gmpp" preset's signed distance grid).
@@ -206,9 +238,9 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     from gmpp_data.objects import load_object
     from gmpp_data.objects.sdf import object_sdf
 
-    is_random = isinstance(source, str)
-    if is_random and source != "random":
-        raise GmppError(f"unknown contact source '{source}' (a model, or 'random')")
+    is_baseline = isinstance(source, str)
+    if is_baseline and source not in BASELINES:
+        raise GmppError(f"unknown contact source '{source}' (a model, or one of {', '.join(BASELINES)})")
     if not object_names:
         raise GmppError("no objects to generate grasps for")
     hand = load_hand(hand_name, assets)
@@ -220,11 +252,15 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     for name in object_names:
         obj = inputs.object(name)
         started = time.perf_counter()
-        if is_random:
+        if source == "random":
             contacts = random_contacts(len(obj["points"]), num_keypoints, len(config.ranks), rng)
+        elif source == "dataset":
+            contacts = dataset_contacts(inputs, hand_name, name, len(config.ranks), rng)
         else:
             contacts = model_contacts(source, obj, hand_arrays, config)
         timing["contacts"] += time.perf_counter() - started
+        if not len(contacts.index):
+            continue
         started = time.perf_counter()
         weights = np.ones(contacts.index.shape)
         if config.ik.preset == "gmpp":
@@ -242,8 +278,10 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
         rows["penetration"].append(result.penetration)
         if on_object:
             on_object(name)
+    if not rows["q"]:
+        raise GmppError(f"{source}: no grasps of {hand_name} on any of {', '.join(object_names)}")
     stacked = {k: np.concatenate(v) for k, v in rows.items() if k != "objects"}
-    label = "random" if is_random else (getattr(source, "variant", None) or type(source).__name__)
+    label = source if is_baseline else (getattr(source, "variant", None) or type(source).__name__)
     return GeneratedGrasps(hand_name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
                            stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing)
 
@@ -290,12 +328,12 @@ def with_seed(config: GenerationConfig, seed: int) -> GenerationConfig:
 
 
 def load_source(model: str, data: Path | None = None, assets: Path | None = None):
-    """(source, inputs) for generation: `model` is a checkpoint (folder, run folder, zoo:NAME) or "random";
-    inputs come from `data` (checked against the model's preprocessing) or else from the assets with the
-    model's own preprocessing settings (the random baseline: gmpp's defaults)."""
+    """(source, inputs) for generation: `model` is a checkpoint (folder, run folder, zoo:NAME) or a baseline
+    name (BASELINES); inputs come from `data` (checked against the model's preprocessing) or else from the assets
+    with the model's own preprocessing settings (the baselines: gmpp's defaults)."""
     from gmpp_models.pretrained import check_dataset_compatible, from_pretrained
 
-    source = "random" if model == "random" else from_pretrained(model)
+    source = model if model in BASELINES else from_pretrained(model)
     if data is not None:
         if not isinstance(source, str):
             check_dataset_compatible(source, data)

@@ -1,12 +1,14 @@
 name: demo
-description: The embedded default end to end on CPU - GeoMatch++ (small, encoders from scratch) on each procedural hand held out, against random contacts.
+description: The embedded default end to end on CPU - GeoMatch++ (small, encoders from scratch) on each procedural hand held out, against random contacts and the dataset's own contacts.
 paper: the out-of-domain protocol at demo scale (procedural hands, primitive objects)
 split: holdout
 hands: all
 rows:
   - {label: GeoMatch++ (small), model: geomatchpp_scratch}
-baselines: [random]
-eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 20, 35, 50, 75, 100]}
+baselines: [random, dataset]   # dataset: the shipped grasps' own contacts, the ceiling of IK and simulator
+# 8 grasps per pair from the top 5 % of keypoint 0's map: GeoMatch's ranks 0-100 of 2048 points, scaled to the demo's 1024
+eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 40, 50]}
 scales:
-  # clouds of ~0.1 m scaled to unit size; positives are ~2 % of 1024 points, so a balanced BCE weight of ~50
-  small: {suffix: _small, epochs: 30, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 50.0, ar_pos_weight: 50.0}}
+  # clouds of ~0.1 m scaled to unit size; positives are ~2 % of 1024 points, so a balanced BCE weight of ~50;
+  # 20 epochs of ~300 grasps (about 400 steps) keep the three trainings to ~8 minutes on 2 cores
+  small: {suffix: _small, epochs: 20, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 50.0, ar_pos_weight: 50.0}}
