@@ -33,4 +33,4 @@ def demo(
         report = run_demo(out, seed, workers, epochs, on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=callbacks,
                           on_grasp=lambda: progress.update(task, advance=1))
     print_report(report, out)
-    console.print("the rows: a small GeoMatch++ for each held-out hand vs random contacts, same IK and simulator")
+    console.print("the rows: a small GeoMatch++ for each held-out hand, random contacts, and the dataset's own contacts (the ceiling); same IK and simulator")

@@ -26,13 +26,15 @@ EMBEDDED_OBJECTS = tuple(f"primitive+{name}" for name in PRIMITIVE_OBJECTS) + ("
 EMBEDDED_DATA = Path(__file__).parent / "embedded_data"
 EMBEDDED_GRASPS = EMBEDDED_DATA / "MultiDex"
 
-# The recipe of the shipped grasps: household-scale objects and three procedural hands of 2, 3 and 4 fingers
-# (about 20 CPU minutes per hand; the other embedded hands are left to `gmpp synthesize` to keep the rebuild short).
+# The recipe of the shipped grasps: 17 household-scale objects; three procedural hands of 2, 3 and 4 fingers and
+# pybullet_data's PR2 gripper and Franka hand (about 17 CPU minutes per hand; proc_penta5 is left to `gmpp
+# synthesize` to keep the rebuild short).
 RECIPE = {
-    "hands": ["proc_pinch2", "proc_tri3", "proc_quad4"],
+    "hands": ["proc_pinch2", "proc_tri3", "proc_quad4", "pr2_gripper", "franka_hand"],
     "objects": [
         "primitive+box_small", "primitive+box_medium", "primitive+can", "primitive+ball", "primitive+small_ball",
-        "primitive+capsule", "primitive+ring", "primitive+cone", "primitive+handle", "primitive+marker", "pybullet+duck",
+        "primitive+capsule", "primitive+ring", "primitive+cone", "primitive+handle", "primitive+marker", "primitive+bottle",
+        "primitive+book", "primitive+puck", "pybullet+duck", "pybullet+teddy", "pybullet+sphere", "pybullet+cube_small",
     ],
     "per_object": 12,
     "protocol": "gendexgrasp",
@@ -40,6 +42,7 @@ RECIPE = {
     "restarts": 32,
     "iterations": 400,
     "max_batches": 4,
+    "physics_seeds": 1,  # the procedural hands' single-seed survivors re-simulate at 96-99 %
 }
 
 
@@ -54,7 +57,8 @@ def rebuild_embedded_grasps(out: Path = EMBEDDED_GRASPS, workers: int = 1, on_ob
     summaries = {}
     for hand in RECIPE["hands"]:
         summaries[hand] = synthesize(hand, RECIPE["objects"], RECIPE["per_object"], out, config=config, protocol=RECIPE["protocol"],
-                                     max_batches=RECIPE["max_batches"], workers=workers, on_object=on_object)
+                                     max_batches=RECIPE["max_batches"], physics_seeds=RECIPE["physics_seeds"], workers=workers,
+                                     on_object=on_object)
         summaries[hand].pop("out")
     record = {"recipe": RECIPE, "gmpp_version": gmpp_data.__version__, "hands": summaries}
     (out.parent / "recipe.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")

@@ -14,6 +14,8 @@ everything downstream of the encoding is the same for GeoMatch and GeoMatch++:
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Sequence
@@ -49,7 +51,9 @@ class ContactPrediction:
 
     index : (B, R, N) long, object point index of each keypoint's contact
     points : (B, R, N, 3) their positions (object frame)
-    probability : (B, R, N) sigmoid of the chosen point's logit (contact map for keypoint 0, head n for n >= 1)
+    probability : (B, R, N) the chosen point's contact probability (contact map for keypoint 0, head n for
+        n >= 1), calibrated for the loss's pos_weight w: a BCE with pos_weight w is minimised by
+        sigmoid(logit) = w p / (w p + 1 - p), so p = sigmoid(logit - log w)
     active : (B, R, N) bool, keypoint predicted in contact (keypoint 0 always; others probability >= 0.5)
     contact_map : (B, S_O, N) sigmoid of the contact logits
     """
@@ -177,7 +181,8 @@ class GraspModel(nn.Module):
         index = torch.zeros(batch_size * seeds, num_keypoints, dtype=torch.long, device=logits.device)
         probability = torch.zeros(batch_size * seeds, num_keypoints, device=logits.device)
         index[:, 0] = order.reshape(-1)
-        probability[:, 0] = torch.sigmoid(repeat(logits[:, :, 0]))[rows, index[:, 0]]
+        contact_shift, ar_shift = math.log(self.config.contact_pos_weight), math.log(self.config.ar_pos_weight)
+        probability[:, 0] = torch.sigmoid(repeat(logits[:, :, 0])[rows, index[:, 0]] - contact_shift)
         contacts = torch.zeros(batch_size * seeds, num_keypoints, 3, dtype=points.dtype, device=logits.device)  # model scale
         contacts[:, 0] = points[rows, index[:, 0]]
         for n in range(1, num_keypoints):
@@ -187,7 +192,7 @@ class GraspModel(nn.Module):
             else:
                 choice = head.argmax(dim=1)
             index[:, n] = choice
-            probability[:, n] = torch.sigmoid(head[rows, choice])
+            probability[:, n] = torch.sigmoid(head[rows, choice] - ar_shift)
             contacts[:, n] = points[rows, choice]
         active = probability >= 0.5
         active[:, 0] = True

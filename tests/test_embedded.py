@@ -43,3 +43,29 @@ def test_object_export_writes_cloud_and_a_loadable_urdf(tmp_path):
         assert p.getDynamicsInfo(body, -1, physicsClientId=client)[0] > 0
     finally:
         p.disconnect(client)
+
+
+def test_shipped_grasps_are_the_recipes_and_hold_in_simulation():
+    """The committed grasps match recipe.json (hands, objects, counts) and the current RECIPE, stay within the
+    joint limits, and a sample of them holds in the simulator under a seed the synthesizer did not use."""
+    from gmpp_data.embedded import EMBEDDED_GRASPS, RECIPE
+    from gmpp_data.multidex import read_multidex
+    from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
+
+    record = json.loads((EMBEDDED_GRASPS.parent / "recipe.json").read_text())
+    assert record["recipe"] == RECIPE
+    held, tried = 0, 0
+    for hand_name in RECIPE["hands"]:
+        hand = load_hand(hand_name)
+        grasps = read_multidex(EMBEDDED_GRASPS / hand_name / f"{hand_name}.pt", q_dims={hand_name: hand.q_dim})
+        counts = {name: grasps.object_names.count(name) for name in RECIPE["objects"]}
+        assert counts == record["hands"][hand_name]["objects"] and set(grasps.hand_names) == {hand_name}
+        q = np.stack(grasps.q)
+        assert max(counts.values()) <= RECIPE["per_object"] and sum(counts.values()) == len(q)
+        assert np.all(q[:, 9:] >= hand.joint_limits[:, 0] - 1e-5) and np.all(q[:, 9:] <= hand.joint_limits[:, 1] + 1e-5)
+        sample = np.random.default_rng(0).choice(len(q), size=4, replace=False)
+        jobs = [GraspJob(int(i), hand_name, grasps.object_names[i], tuple(map(float, q[i]))) for i in sample]
+        results = run_grasps(jobs, RunSettings(load_protocol(RECIPE["protocol"]), None, 12345), workers=1)
+        held += sum(r["success"] for r in results)
+        tried += len(results)
+    assert held >= tried - 2  # the recipe's own re-simulation passes 92-98 %

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -273,7 +274,13 @@ def test_every_shipped_recipe_loads():
 
 
 def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
-    plan = training_plan(load_recipe("demo"), small_data, tmp_path, "small", epochs=3)
+    demo = load_recipe("demo")
+    assert demo.hands == ("proc_pinch2", "proc_tri3", "proc_quad4")
+    with pytest.raises(GmppError, match="needs hand proc_quad4"):  # the fixture has two of the three
+        training_plan(demo, small_data, tmp_path, "small")
+    text = Path(demo.source).read_text().replace("hands: [proc_pinch2, proc_tri3, proc_quad4]", "hands: [proc_pinch2, proc_tri3]")
+    (tmp_path / "demo2.yaml").write_text(text)
+    plan = training_plan(load_recipe(str(tmp_path / "demo2.yaml")), small_data, tmp_path, "small", epochs=3)
     assert [(p["split"], p["config"].model, p["config"].epochs) for p in plan] == [
         ("holdout_proc_pinch2", "geomatchpp_scratch_small", 3), ("holdout_proc_tri3", "geomatchpp_scratch_small", 3)]
     recipe = load_recipe("out_of_domain")

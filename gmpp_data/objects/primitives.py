@@ -24,6 +24,7 @@ PRIMITIVE_SPECS: dict[str, tuple[str, dict[str, float | tuple[float, float, floa
     "can": ("cylinder", {"radius": 0.033, "height": 0.10}),
     "bottle": ("cylinder", {"radius": 0.035, "height": 0.20}),
     "marker": ("cylinder", {"radius": 0.01, "height": 0.13}),
+    "puck": ("cylinder", {"radius": 0.035, "height": 0.02}),
     "ball": ("sphere", {"radius": 0.035}),
     "small_ball": ("sphere", {"radius": 0.02}),
     "capsule": ("capsule", {"radius": 0.02, "height": 0.08}),

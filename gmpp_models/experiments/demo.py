@@ -3,7 +3,7 @@
 The shipped grasps of the procedural hands (gmpp_data/embedded_data, made by `gmpp synthesize`) are
 preprocessed into one dataset; the `demo` recipe then trains a small GeoMatch++ with each hand held out in
 turn, generates grasps for the held-out hand on the unseen objects, simulates them, and compares with
-random contacts under the same IK and simulator.
+random contacts and with the dataset's own contacts under the same IK and simulator.
 """
 
 from __future__ import annotations
