@@ -42,7 +42,7 @@ RECIPE = {
     "restarts": 32,
     "iterations": 400,
     "max_batches": 4,
-    "physics_seeds": 1,  # the procedural hands' single-seed survivors re-simulate at 96-99 %
+    "physics_seeds": 1,  # single-seed survivors of these hands re-simulate at 92-98 % (docs/synthesis.md)
 }
 
 
