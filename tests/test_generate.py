@@ -139,6 +139,12 @@ def test_model_contacts_are_the_models_decoding(trained, small_data):
     np.testing.assert_array_equal(contacts.index[:, 0], order[[0, 3, 7]].numpy())  # c_0 at the asked ranks
     np.testing.assert_array_equal(contacts.rank, [0, 3, 7])
     assert contacts.active[:, 0].all()
+    # probabilities are calibrated for the BCE pos_weight w: p = w^-1 odds, i.e. sigmoid(logit - log w)
+    prediction = model.predict_contacts(batch, ranks=[0, 3, 7])
+    w = model.config.contact_pos_weight
+    odds = torch.exp(logits[order[[0, 3, 7]]]) / w
+    torch.testing.assert_close(prediction.probability[0, :, 0], odds / (1 + odds), rtol=1e-5, atol=1e-6)
+    assert torch.equal(prediction.active[0, :, 1:], prediction.probability[0, :, 1:] >= 0.5)
 
 
 def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, tmp_path):
