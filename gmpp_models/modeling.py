@@ -15,7 +15,6 @@ everything downstream of the encoding is the same for GeoMatch and GeoMatch++:
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Sequence

@@ -78,6 +78,7 @@ class DatasetInputs:
         info = dataset_info(self.path)
         self.config = dict(info["config"])
         self.hands, self.objects = sorted(info["hands"]), sorted(info["objects"])
+        self._object_order = list(info["objects"])  # /object_names, which grasps' object_index points into
 
     def hand(self, name: str) -> dict:
         return self._read("hands", name, STATIC_HAND_KEYS, self.hands)
@@ -93,9 +94,9 @@ class DatasetInputs:
         if hand not in self.hands:
             raise GmppError(f"{self.path}: no hand '{hand}' (stored: {', '.join(self.hands)})")
         with open_dataset(self.path) as file:
-            names = [n.decode() if isinstance(n, bytes) else str(n) for n in file["object_names"][...]]
             group = file[f"grasps/{hand}"]
-            rows = np.flatnonzero(group["object_index"][...] == names.index(object_name)) if object_name in names else np.zeros(0, dtype=int)
+            known = object_name in self._object_order
+            rows = np.flatnonzero(group["object_index"][...] == self._object_order.index(object_name)) if known else np.zeros(0, dtype=int)
             if not len(rows):
                 keypoints = group["contact_index"].shape[1]
                 return np.zeros((0, keypoints), dtype=np.int64), np.zeros((0, keypoints), dtype=bool)

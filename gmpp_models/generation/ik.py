@@ -223,7 +223,8 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     targets = contacts + config.normal_offset * normals
     w = np.ones(contacts.shape[:2]) if weights is None else np.asarray(weights, np.float64)
     surface = _surface(hand, config.surface_points, config.seed) if config.preset == "gmpp" and sdf is not None else None
-    problem = _Problem(hand, torch.as_tensor(targets), torch.as_tensor(w), sdf if surface is not None else None, surface, config.penetration_weight)
+    target_t, weight_t = torch.as_tensor(targets), torch.as_tensor(w)
+    problem = _Problem(hand, target_t, weight_t, sdf if surface is not None else None, surface, config.penetration_weight)
     rng = np.random.default_rng(config.seed)
     x, base = _levenberg_marquardt(problem, _initial_poses(hand, targets, w, 1, rng), config)
     if config.preset == "gmpp" and config.initial_poses > 1:
@@ -241,7 +242,7 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     x_best, base_best = x[rows, best], base[rows, best]
     if surface is not None and config.refine_iterations and config.refine_points > config.surface_points:
         surface = _surface(hand, config.refine_points, config.seed)
-        dense = _Problem(hand, torch.as_tensor(targets), torch.as_tensor(w), sdf, surface, config.penetration_weight)
+        dense = _Problem(hand, target_t, weight_t, sdf, surface, config.penetration_weight)
         refined = _levenberg_marquardt(dense, (x_best[:, None], base_best[:, None]), replace(config, iterations=config.refine_iterations))
         x_best, base_best = refined[0][:, 0], refined[1][:, 0]
     q = problem.pose(x_best, base_best)  # (B, 9 + D)
