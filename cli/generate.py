@@ -21,9 +21,10 @@ from cli.common import console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
 
 RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
+CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
 
-def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int):
+def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int, candidates: int = 1):
     from gmpp_models.generation import IKConfig
     from gmpp_models.generation.generate import GenerationConfig
 
@@ -31,7 +32,7 @@ def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int,
         rank_list = tuple(int(r) for r in ranks.split(",") if r.strip())
     except ValueError:
         raise GmppError(f"--ranks must be comma-separated integers, got '{ranks}'") from None
-    return GenerationConfig(ranks=rank_list, sample=sample, temperature=temperature, seed=seed,
+    return GenerationConfig(ranks=rank_list, sample=sample, temperature=temperature, seed=seed, candidates=candidates,
                             ik=IKConfig(preset=ik, iterations=iterations, initial_poses=initial_poses, seed=seed))
 
 
@@ -49,6 +50,7 @@ def generate(
     data: Optional[Path] = typer.Option(None, "--data", help="Take the clouds and graphs from this dataset (default: compute them with the model's preprocessing)."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
     ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp (penetration term, several starts) or geomatch (the paper's objective)."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
     initial_poses: int = typer.Option(6, "--ik-starts", min=1, help="Starting poses per grasp (gmpp preset)."),
@@ -65,7 +67,7 @@ def generate(
         raise GmppError("--objects names no object")
     if out.suffix != ".pt":
         raise GmppError(f"--out must be a .pt file, got {out}")
-    config = _generation_config(ranks, ik, iterations, initial_poses, sample, temperature, seed)
+    config = _generation_config(ranks, ik, iterations, initial_poses, sample, temperature, seed, candidates)
     source, inputs = load_source(model, data, assets)
     with _progress() as progress:
         task = progress.add_task(f"generate {hand}", total=len(names), item="")
@@ -100,6 +102,7 @@ def evaluate(
     objects: Optional[List[str]] = typer.Option(None, "--objects", help="Evaluate on these objects instead of each split's test objects."),
     seeds: int = typer.Option(1, "--seeds", min=1, help="Repeat the run with seeds 0..N-1 and report mean and spread."),
     ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp or geomatch."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
     initial_poses: int = typer.Option(6, "--ik-starts", min=1, help="Starting poses per grasp (gmpp preset)."),
@@ -129,7 +132,7 @@ def evaluate(
             raise GmppError("a baseline alone needs --hand and --objects")
         for name in baselines:
             methods.append(Method.baseline(name, hands or sorted({h for m in methods for h in m.hands}), object_names or methods[0].objects))
-    config = _generation_config(ranks, ik, iterations, initial_poses, False, 1.0, 0)
+    config = _generation_config(ranks, ik, iterations, initial_poses, False, 1.0, 0, candidates)
     total = seeds * sum(len(m.hands) * len(m.objects) * len(config.ranks) for m in methods)
     with _progress() as progress:
         task = progress.add_task("evaluate", total=total, item="")

@@ -35,6 +35,8 @@ class GraspModelConfig:
         proj_dim: width of the bias-free projections feeding the AR heads (64, A2).
         ar_hidden: width of the AR MLPs (256).
         ar_layers: hidden layers of the AR MLPs after the input layer (3, A5).
+        ar_geometry: head n also reads |p - c_j| and n(p) . n(c_j) for each earlier contact j (a gmpp option,
+            layers/heads.py; False in the paper's models). Needs object_normals and top_contact in the batch.
         checkpoint_heads: 0, or recompute the AR heads' activations in backward, this many grasps at a time
             (the heads' activations are most of the memory at large batches; costs about a third more head
             compute).
@@ -65,6 +67,7 @@ class GraspModelConfig:
     proj_dim: int = 64
     ar_hidden: int = 256
     ar_layers: int = 3
+    ar_geometry: bool = False
     checkpoint_heads: int = 0
     checkpoint_encoders: bool = False
     # training defaults
@@ -115,7 +118,7 @@ class GraspModelConfig:
             self._positive_float("grad_clip_value")
         if self.proj_dim > self.embed_dim:
             self._fail(f"proj_dim {self.proj_dim} is wider than embed_dim {self.embed_dim}: the projections downsample (A2)")
-        for name in ("cosine", "checkpoint_encoders", "mask_inactive"):
+        for name in ("cosine", "checkpoint_encoders", "mask_inactive", "ar_geometry"):
             if not isinstance(getattr(self, name), bool):
                 self._fail(f"{name} must be true or false, got {getattr(self, name)!r}")
 
@@ -123,11 +126,14 @@ class GraspModelConfig:
     def input_features(self) -> dict[str, tuple]:
         """Batch entries the model reads, with their shapes (B is the batch; S_O, S_G, k come from the data)."""
         n = self.num_keypoints
-        return {
+        features = {
             "object_points": ("B", "S_O", 3), "object_knn": ("B", "S_O", "k"),
             "gripper_points": ("B", "S_G", 3), "gripper_knn": ("B", "S_G", "k"),
             "keypoint_point_index": ("B", n), "top_contact_points": ("B", n, 3),
         }
+        if self.ar_geometry:
+            features.update({"object_normals": ("B", "S_O", 3), "top_contact": ("B", n)})
+        return features
 
     def data_overrides(self, object_points: int, num_keypoints: int) -> dict[str, Any]:
         """Fields a dataset decides (applied by the trainer before building the model)."""

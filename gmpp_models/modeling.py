@@ -53,13 +53,17 @@ class ContactPrediction:
     probability : (B, R, N) the chosen point's contact probability (contact map for keypoint 0, head n for
         n >= 1), calibrated for the loss's pos_weight w: a BCE with pos_weight w is minimised by
         sigmoid(logit) = w p / (w p + 1 - p), so p = sigmoid(logit - log w)
-    active : (B, R, N) bool, keypoint predicted in contact (keypoint 0 always; others probability >= 0.5)
+    activity : (B, R, N) the chance that the keypoint is in contact at all: an active keypoint's label marks
+        exactly `patch` points, an inactive one's none, so the expected number of marked points, the sum of the
+        calibrated probabilities over the cloud, is patch x P(active); activity = min(1, sum / patch)
+    active : (B, R, N) bool, keypoint predicted in contact (keypoint 0 always; others activity >= 0.5)
     contact_map : (B, S_O, N) sigmoid of the contact logits
     """
 
     index: torch.Tensor
     points: torch.Tensor
     probability: torch.Tensor
+    activity: torch.Tensor
     active: torch.Tensor
     contact_map: torch.Tensor
 
@@ -101,6 +105,7 @@ class GraspModel(nn.Module):
         features = self.config.input_features()
         if not teacher_forcing:
             features.pop("top_contact_points", None)
+            features.pop("top_contact", None)
         missing = [key for key in features if key not in batch]
         if missing:
             raise GmppError(f"batch lacks {', '.join(missing)} (needed by {type(self).__name__})")
@@ -142,15 +147,19 @@ class GraspModel(nn.Module):
         embedding|, a diagnostic A8 asks to log)."""
         encoding = self.encode(batch)
         contacts = batch["top_contact_points"].to(encoding.points.dtype) * self.config.input_scale
+        normals = contact_normals = None
+        if self.config.ar_geometry:
+            normals = batch["object_normals"].to(encoding.points.dtype)
+            contact_normals = gather_rows(normals, batch["top_contact"])
         return {
             "contact_logits": self.contact_logits(encoding),
-            "ar_logits": self.ar_heads(encoding.point_features, encoding.conditions, encoding.points, contacts),
+            "ar_logits": self.ar_heads(encoding.point_features, encoding.conditions, encoding.points, contacts, normals, contact_normals),
             "embedding_norm": encoding.point_embedding.detach().norm(dim=-1).mean(),
         }
 
     @torch.no_grad()
     def predict_contacts(self, batch: dict, ranks: Sequence[int] = (0,), sample: bool = False, temperature: float = 1.0,
-                         generator: torch.Generator | None = None) -> ContactPrediction:
+                         generator: torch.Generator | None = None, patch: int = 20) -> ContactPrediction:
         """Decode contacts autoregressively (no teacher forcing).
 
         Args:
@@ -159,6 +168,7 @@ class GraspModel(nn.Module):
             sample: draw c_n from softmax(head logits / temperature) over the points instead of the argmax.
             temperature: sampling temperature (> 0).
             generator: seeds the sampling.
+            patch: object points per active keypoint's label (the dataset's `patch`, GeoMatch's 20).
         """
         self.check_batch(batch, teacher_forcing=False)
         encoding = self.encode(batch)
@@ -167,6 +177,8 @@ class GraspModel(nn.Module):
         ranks = [int(r) for r in ranks]
         if not ranks or min(ranks) < 0 or max(ranks) >= num_points:
             raise GmppError(f"ranks must lie in [0, {num_points}), got {ranks}")
+        if patch < 1:
+            raise GmppError(f"patch must be >= 1, got {patch}")
         if sample and not temperature > 0:
             raise GmppError(f"sampling temperature must be > 0, got {temperature}")
         seeds = len(ranks)
@@ -176,28 +188,42 @@ class GraspModel(nn.Module):
             return t.repeat_interleave(seeds, dim=0)
 
         points, features, conditions = repeat(encoding.points), repeat(encoding.point_features), repeat(encoding.conditions)
+        normals = repeat(batch["object_normals"].to(points.dtype)) if self.config.ar_geometry else None
         rows = torch.arange(batch_size * seeds, device=logits.device)
         index = torch.zeros(batch_size * seeds, num_keypoints, dtype=torch.long, device=logits.device)
         probability = torch.zeros(batch_size * seeds, num_keypoints, device=logits.device)
+        activity = torch.zeros(batch_size * seeds, num_keypoints, device=logits.device)
         index[:, 0] = order.reshape(-1)
         contact_shift, ar_shift = math.log(self.config.contact_pos_weight), math.log(self.config.ar_pos_weight)
-        probability[:, 0] = torch.sigmoid(repeat(logits[:, :, 0])[rows, index[:, 0]] - contact_shift)
+        calibrated_map = torch.sigmoid(repeat(logits[:, :, 0]) - contact_shift)
+        probability[:, 0] = calibrated_map[rows, index[:, 0]]
+        activity[:, 0] = calibrated_map.sum(dim=1) / patch
         contacts = torch.zeros(batch_size * seeds, num_keypoints, 3, dtype=points.dtype, device=logits.device)  # model scale
         contacts[:, 0] = points[rows, index[:, 0]]
+        contact_normals = None if normals is None else torch.zeros_like(contacts)
+        if normals is not None:
+            contact_normals[:, 0] = normals[rows, index[:, 0]]
         for n in range(1, num_keypoints):
-            head = self.ar_heads.head(n, features, conditions, points, contacts[:, :n]).float()
+            previous_normals = None if normals is None else contact_normals[:, :n]
+            head = self.ar_heads.head(n, features, conditions, points, contacts[:, :n], normals, previous_normals).float()
             if sample:
                 choice = torch.multinomial(torch.softmax(head / temperature, dim=1), 1, generator=generator).squeeze(1)
             else:
                 choice = head.argmax(dim=1)
             index[:, n] = choice
-            probability[:, n] = torch.sigmoid(head[rows, choice] - ar_shift)
+            calibrated = torch.sigmoid(head - ar_shift)
+            probability[:, n] = calibrated[rows, choice]
+            activity[:, n] = calibrated.sum(dim=1) / patch
             contacts[:, n] = points[rows, choice]
-        active = probability >= 0.5
+            if normals is not None:
+                contact_normals[:, n] = normals[rows, choice]
+        activity = activity.clamp(max=1.0)
+        active = activity >= 0.5
         active[:, 0] = True
         shape = (batch_size, seeds, num_keypoints)
         positions = gather_rows(repeat(batch["object_points"]), index)  # in the batch's units (m)
-        return ContactPrediction(index.view(shape), positions.view(*shape, 3), probability.view(shape), active.view(shape), torch.sigmoid(logits))
+        return ContactPrediction(index.view(shape), positions.view(*shape, 3), probability.view(shape), activity.view(shape),
+                                 active.view(shape), torch.sigmoid(logits))
 
     # ------------------------------------------------------------------ parameters and checkpoints
     def num_parameters(self, trainable_only: bool = False) -> int:

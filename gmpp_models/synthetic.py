@@ -37,7 +37,7 @@ def synthetic_batch(batch_size: int = 2, object_points: int = 2048, gripper_poin
     counts = list(node_counts) if node_counts is not None else [(5, 13, 10)[i % 3] for i in range(batch_size)]
     if len(counts) != batch_size or min(counts) < 1 or max(counts) > max_nodes:
         raise ValueError(f"node_counts must give 1..{max_nodes} nodes for each of the {batch_size} samples, got {counts}")
-    keys = ("object_points", "object_knn", "gripper_points", "gripper_knn", "keypoint_point_index", "keypoint_node_index",
+    keys = ("object_points", "object_normals", "object_knn", "gripper_points", "gripper_knn", "keypoint_point_index", "keypoint_node_index",
             "node_features", "adjacency", "node_mask", "contact_index", "contact_active", "top_contact", "top_contact_points")
     out: dict[str, list] = {key: [] for key in keys}
     for count in counts:
@@ -54,6 +54,7 @@ def synthetic_batch(batch_size: int = 2, object_points: int = 2048, gripper_poin
         centres = obj[rng.choice(object_points, num_keypoints, replace=False)]
         contact_index = cKDTree(obj).query(centres, patch)[1].reshape(num_keypoints, patch)
         out["object_points"].append(obj)
+        out["object_normals"].append(obj / np.linalg.norm(obj, axis=1, keepdims=True))  # the sphere's outward normals
         out["object_knn"].append(_knn(obj, knn))
         out["gripper_points"].append(grip)
         out["gripper_knn"].append(_knn(grip, knn))

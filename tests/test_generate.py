@@ -144,7 +144,18 @@ def test_model_contacts_are_the_models_decoding(trained, small_data):
     w = model.config.contact_pos_weight
     odds = torch.exp(logits[order[[0, 3, 7]]]) / w
     torch.testing.assert_close(prediction.probability[0, :, 0], odds / (1 + odds), rtol=1e-5, atol=1e-6)
-    assert torch.equal(prediction.active[0, :, 1:], prediction.probability[0, :, 1:] >= 0.5)
+    # activity: the expected number of labelled points over the patch size, per keypoint
+    patch = 20
+    calibrated = torch.sigmoid(logits - np.log(w))
+    torch.testing.assert_close(prediction.activity[0, :, 0], (calibrated.sum() / patch).clamp(max=1.0).expand(3), rtol=1e-5, atol=1e-6)
+    encoding = model.encode(batch)
+    for seed, first in enumerate(prediction.index[0, :, 0]):
+        c0 = encoding.points[0, first].view(1, 1, 3)
+        head = model.ar_heads.head(1, encoding.point_features, encoding.conditions, encoding.points, c0)[0]
+        expected = (torch.sigmoid(head - np.log(model.config.ar_pos_weight)).sum() / patch).clamp(max=1.0)
+        torch.testing.assert_close(prediction.activity[0, seed, 1], expected, rtol=1e-5, atol=1e-6)
+    assert torch.equal(prediction.active[0, :, 1:], prediction.activity[0, :, 1:] >= 0.5)
+    assert prediction.active[0, :, 0].all()
 
 
 def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, tmp_path):
@@ -173,6 +184,32 @@ def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, t
     np.testing.assert_allclose(np.stack(grasps.q), generated.q, atol=1e-6)  # float32 on disk
     side = json.loads(sidecar_path(path).read_text())
     assert side == json.loads(json.dumps(document)) and side["grasps"][2]["rank"] == 0 and side["summary"][0]["ik_preset"] == "gmpp"
+
+
+def test_candidates_keep_the_lowest_residual_plus_penetration_of_each_group(trained, small_data):
+    from gmpp_data.objects import load_object
+    from gmpp_data.objects.sdf import object_sdf
+    from gmpp_models.generation.ik import solve_ik
+
+    model, inputs, hand = from_pretrained(trained), DatasetInputs(small_data), load_hand("proc_tri3")
+    config = GenerationConfig(ranks=(0, 5), candidates=3, ik=QUICK_IK)
+    obj = inputs.object("primitive+can")
+    all_contacts = model_contacts(model, obj, inputs.hand("proc_tri3"), config)
+    assert all_contacts.rank.tolist() == [0, 1, 2, 5, 6, 7]  # keypoint 0 at ranks r .. r + 2
+    for source, contacts in (("model", all_contacts), ("random", random_contacts(len(obj["points"]), 6, 6, np.random.default_rng(0)))):
+        generated = generate_grasps(model if source == "model" else source, "proc_tri3", ["primitive+can"], inputs, config)
+        assert len(generated) == 2
+        # solve every candidate independently and score it: weighted RMS (the IK's weights) + penetration
+        weights = np.where(contacts.active, 1.0, config.inactive_weight)
+        result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights,
+                          sdf=object_sdf(load_object("primitive+can")))
+        errors = np.linalg.norm(hand.keypoint_positions(result.q) - (obj["points"] + 0.005 * obj["normals"])[contacts.index], axis=-1)
+        score = np.sqrt((weights * errors**2).sum(1) / weights.sum(1)) + result.penetration
+        best = [int(np.argmin(score[:3])), 3 + int(np.argmin(score[3:]))]
+        np.testing.assert_array_equal(generated.contact_index, contacts.index[best])
+        np.testing.assert_allclose(generated.q, result.q[best], atol=1e-9)
+    with pytest.raises(GmppError, match="candidates"):
+        GenerationConfig(candidates=0)
 
 
 def test_asset_inputs_equal_the_datasets_arrays(trained, small_data):

@@ -137,6 +137,30 @@ def test_ar_head_equals_linear_on_the_concatenation():
     torch.testing.assert_close(head(features, condition, points, previous), head.out(h).squeeze(-1), atol=1e-5, rtol=1e-5)
 
 
+def test_ar_head_with_geometry_reads_distances_and_normal_agreements():
+    torch.manual_seed(0)
+    head = ARHead(point_dim=8, condition_dim=6, num_previous=3, hidden=16, num_hidden=2, geometry=True)
+    features, condition = torch.randn(2, 30, 8), torch.randn(2, 6)
+    points, previous = torch.randn(2, 30, 3), torch.randn(2, 3, 3)
+    normals, previous_normals = F.normalize(torch.randn(2, 30, 3), dim=-1), F.normalize(torch.randn(2, 3, 3), dim=-1)
+    columns = []  # written out point by point: p - c_j, then |p - c_j|, then n(p) . n(c_j)
+    for b in range(2):
+        rows = []
+        for s in range(30):
+            differences = [points[b, s] - previous[b, j] for j in range(3)]
+            distances = [float(np.linalg.norm((points[b, s] - previous[b, j]).numpy())) for j in range(3)]
+            agreements = [float(np.dot(normals[b, s].numpy(), previous_normals[b, j].numpy())) for j in range(3)]
+            rows.append(torch.cat([features[b, s], condition[b], *differences, torch.tensor(distances + agreements)]))
+        columns.append(torch.stack(rows))
+    h = F.relu(head.layer0(torch.stack(columns)))
+    for layer in head.layers:
+        h = F.relu(layer(h))
+    got = head(features, condition, points, previous, normals, previous_normals)
+    torch.testing.assert_close(got, head.out(h).squeeze(-1), atol=1e-5, rtol=1e-5)
+    flipped = head(features, condition, points, previous, normals, -previous_normals)
+    assert not torch.allclose(got, flipped)  # the normals are read
+
+
 def test_attention_is_dcp_attention_and_masks_exclude_padding():
     torch.manual_seed(0)
     attention = Attention(16, 4)
@@ -319,9 +343,11 @@ def test_labels_are_geomatch_dense_labels():
 
 
 # ------------------------------------------------------------------------------ decoding
-def test_predict_contacts_decodes_autoregressively():
-    model = build("geomatchpp_scratch_small").eval()
+@pytest.mark.parametrize("geometry", [False, True])
+def test_predict_contacts_decodes_autoregressively(geometry):
+    model = build("geomatchpp_scratch_small", ar_geometry=geometry).eval()
     batch = batch_for(model, batch_size=2)
+    normals = batch["object_normals"]
     prediction = model.predict_contacts(batch, ranks=(0, 3))
     assert prediction.index.shape == (2, 2, 6) and prediction.points.shape == (2, 2, 6, 3)
     with torch.no_grad():
@@ -331,17 +357,23 @@ def test_predict_contacts_decodes_autoregressively():
             for r, rank in enumerate((0, 3)):
                 assert prediction.index[b, r, 0] == order[b, rank]
                 contacts = [batch["object_points"][b, order[b, rank]]]
+                chosen = [int(order[b, rank])]
                 for n in range(1, 6):  # greedy: argmax of head n given the decoded contacts so far
+                    geometric = (normals[b:b + 1], normals[b, chosen][None]) if geometry else ()
                     logits = model.ar_heads.heads[n - 1](encoding.point_features[b:b + 1], encoding.conditions[b:b + 1, n],
-                                                         encoding.points[b:b + 1], torch.stack(contacts)[None])
+                                                         encoding.points[b:b + 1], torch.stack(contacts)[None] * model.config.input_scale, *geometric)
                     assert prediction.index[b, r, n] == logits.argmax()
                     contacts.append(batch["object_points"][b, logits.argmax()])
+                    chosen.append(int(logits.argmax()))
                 torch.testing.assert_close(prediction.points[b, r], torch.stack(contacts))
     assert prediction.active[..., 0].all()
     sampled = [model.predict_contacts(batch, ranks=(0,), sample=True, temperature=2.0, generator=torch.Generator().manual_seed(5)).index for _ in range(2)]
     assert torch.equal(sampled[0], sampled[1])
     with pytest.raises(GmppError, match="ranks"):
         model.predict_contacts(batch, ranks=(64,))
+    if geometry:  # the geometric heads read the object normals: a batch without them is refused by name
+        with pytest.raises(GmppError, match="object_normals"):
+            model.predict_contacts({k: v for k, v in batch.items() if k != "object_normals"}, ranks=(0,))
 
 
 # ------------------------------------------------------------------------------ configs, registry, checkpoints

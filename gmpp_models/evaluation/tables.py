@@ -49,7 +49,8 @@ def markdown_table(report: dict) -> str:
     seeds = ", ".join(str(s) for s in report["seeds"])
     notes = [
         f"Protocol `{report['protocol']}` (sha256 {report['protocol_sha256'][:12]}), IK preset `{report['ik_preset']}`, seeds {seeds}, "
-        f"{report['grasps_per_pair']} grasps per (hand, object) pair (keypoint-0 ranks {report['generation']['ranks']}).",
+        f"{report['grasps_per_pair']} grasps per (hand, object) pair (keypoint-0 ranks {report['generation']['ranks']}"
+        f"{_candidates_note(report['generation'].get('candidates', 1))}).",
         "Success: % of simulated grasps that hold the object; [95 % Wilson interval] over all seeds pooled; ± the std of the "
         "per-seed rates; n grasps. Diversity: mean std of the joint angles over successful grasps (rad). Mean: over hands.",
     ]
@@ -122,3 +123,9 @@ def write_tables(report: dict, out: Path) -> dict[str, Path]:
     atomic_write(paths["csv"], buffer.getvalue().encode())
     bar_chart(report, paths["png"])
     return paths
+
+
+def _candidates_note(candidates: int) -> str:
+    if candidates == 1:
+        return ""
+    return f"; each the best of {candidates} contact sets by IK residual plus penetration, for every method"

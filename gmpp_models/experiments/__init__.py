@@ -152,7 +152,7 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     all_hands = list(dict.fromkeys(h for m in methods for h in m.hands))
     methods += [Method.baseline(name, all_hands, test_objects) for name in recipe.baselines]
     ik = IKConfig(preset=settings.get("ik", "gmpp"))
-    generation = GenerationConfig(ranks=tuple(settings.get("ranks", (0, 20, 50, 100))), ik=ik)
+    generation = GenerationConfig(ranks=tuple(settings.get("ranks", (0, 20, 50, 100))), candidates=int(settings.get("candidates", 1)), ik=ik)
     if on_stage:
         on_stage("evaluate")
     report = evaluate(methods, DatasetInputs(data), assets, settings.get("protocol", "gendexgrasp"), generation,

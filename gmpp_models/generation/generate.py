@@ -21,6 +21,7 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from gmpp_data.contacts import PATCH_SIZE
 from gmpp_data.errors import GmppError
 from gmpp_models.generation.ik import IKConfig, solve_ik
 
@@ -42,6 +43,10 @@ class GenerationConfig:
     temperature: sampling temperature.
     inactive_weight: IK weight of keypoints the model predicts out of contact ("gmpp" preset; the "geomatch"
         preset targets all six keypoints with weight 1, as the paper does).
+    candidates: contact sets tried per grasp: IK solves all of them and the grasp is the one with the lowest
+        score (weighted keypoint RMS residual plus penetration depth, m). A model's candidates for rank r put
+        keypoint 0 at ranks r .. r + candidates - 1; the baselines draw that many more contact sets. 1 =
+        GeoMatch's one-shot decoding.
     seed: seeds sampling, the random baseline and IK restarts.
     ik: the IK settings (preset "geomatch" or "gmpp").
     """
@@ -50,12 +55,15 @@ class GenerationConfig:
     sample: bool = False
     temperature: float = 1.0
     inactive_weight: float = 0.1
+    candidates: int = 1
     seed: int = 0
     ik: IKConfig = field(default_factory=IKConfig)
 
     def __post_init__(self):
         if not self.ranks or min(self.ranks) < 0:
             raise GmppError(f"ranks must be non-negative, got {list(self.ranks)}")
+        if isinstance(self.candidates, bool) or not isinstance(self.candidates, int) or self.candidates < 1:
+            raise GmppError(f"candidates must be an integer >= 1, got {self.candidates!r}")
         if not self.temperature > 0:
             raise GmppError(f"temperature must be > 0, got {self.temperature}")
         if not 0.0 <= self.inactive_weight <= 1.0:
@@ -148,7 +156,8 @@ class Contacts:
 
 
 def model_contacts(model, obj: dict, hand: dict, config: GenerationConfig) -> Contacts:
-    """Decode contacts with a trained model: one grasp per rank of keypoint 0's contact map."""
+    """Decode contacts with a trained model: one grasp per rank of keypoint 0's contact map (with
+    `config.candidates` = K, K per rank: keypoint 0 at ranks r .. r + K - 1, in that order)."""
     from gmpp_data.dataset.torch_dataset import model_inputs
     from gmpp_data.morphology import FEATURE_NAMES, FEATURE_SETS
 
@@ -156,11 +165,12 @@ def model_contacts(model, obj: dict, hand: dict, config: GenerationConfig) -> Co
     columns = [FEATURE_NAMES.index(n) for n in FEATURE_SETS[feature_set]]
     batch = {k: v.unsqueeze(0) for k, v in model_inputs(obj, hand, columns).items()}
     points = batch["object_points"].shape[1]
-    ranks = [r for r in config.ranks if r < points]
-    if len(ranks) < len(config.ranks):
-        raise GmppError(f"ranks {list(config.ranks)} exceed the object's {points} points")
+    ranks = [r + k for r in config.ranks for k in range(config.candidates)]
+    if max(ranks) >= points:
+        raise GmppError(f"ranks {list(config.ranks)} (with {config.candidates} candidates each) exceed the object's {points} points")
     generator = torch.Generator().manual_seed(config.seed)
-    prediction = model.predict_contacts(batch, ranks=ranks, sample=config.sample, temperature=config.temperature, generator=generator)
+    patch = int(((model.data or {}).get("preprocess") or {}).get("patch", PATCH_SIZE))
+    prediction = model.predict_contacts(batch, ranks=ranks, sample=config.sample, temperature=config.temperature, generator=generator, patch=patch)
     return Contacts(prediction.index[0].numpy(), prediction.active[0].numpy(), np.asarray(ranks))
 
 
@@ -250,13 +260,14 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     rng = np.random.default_rng(config.seed)
     rows: dict[str, list] = {k: [] for k in ("q", "objects", "rank", "index", "active", "rms", "max_error", "penetration")}
     timing = {"contacts": 0.0, "ik": 0.0}
+    count = len(config.ranks) * config.candidates
     for name in object_names:
         obj = inputs.object(name)
         started = time.perf_counter()
         if source == "random":
-            contacts = random_contacts(len(obj["points"]), num_keypoints, len(config.ranks), rng)
+            contacts = random_contacts(len(obj["points"]), num_keypoints, count, rng)
         elif source == "dataset":
-            contacts = dataset_contacts(inputs, hand_name, name, len(config.ranks), rng)
+            contacts = dataset_contacts(inputs, hand_name, name, count, rng)
         else:
             contacts = model_contacts(source, obj, hand_arrays, config)
         timing["contacts"] += time.perf_counter() - started
@@ -268,15 +279,16 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
             weights = np.where(contacts.active, 1.0, config.inactive_weight)
         sdf = object_sdf(load_object(name, assets)) if config.ik.preset == "gmpp" else None
         result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights, sdf=sdf)
+        keep = best_candidates(result, weights, config.candidates)
         timing["ik"] += time.perf_counter() - started
-        rows["q"].append(result.q)
-        rows["objects"] += [name] * len(result.q)
-        rows["rank"].append(contacts.rank)
-        rows["index"].append(contacts.index)
-        rows["active"].append(contacts.active)
-        rows["rms"].append(result.rms)
-        rows["max_error"].append(result.max_error)
-        rows["penetration"].append(result.penetration)
+        rows["q"].append(result.q[keep])
+        rows["objects"] += [name] * len(keep)
+        rows["rank"].append(contacts.rank[keep])
+        rows["index"].append(contacts.index[keep])
+        rows["active"].append(contacts.active[keep])
+        rows["rms"].append(result.rms[keep])
+        rows["max_error"].append(result.max_error[keep])
+        rows["penetration"].append(result.penetration[keep])
         if on_object:
             on_object(name)
     if not rows["q"]:
@@ -285,6 +297,19 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     label = source if is_baseline else (getattr(source, "variant", None) or type(source).__name__)
     return GeneratedGrasps(hand_name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
                            stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing)
+
+
+def best_candidates(result, weights: np.ndarray, candidates: int) -> np.ndarray:
+    """Row of the best of each consecutive group of `candidates` IK solutions: the lowest weighted keypoint RMS
+    residual plus penetration depth (m). Weighted as the IK weighted its keypoints, so that keypoints predicted
+    out of contact count as little in the choice as in the fit. A last, shorter group (the dataset baseline's
+    few grasps) is chosen from in the same way."""
+    rows = np.arange(len(result.q))
+    if candidates == 1:
+        return rows
+    score = result.weighted_rms(weights) + np.nan_to_num(result.penetration, nan=0.0)
+    groups = [rows[start:start + candidates] for start in range(0, len(rows), candidates)]
+    return np.array([group[np.argmin(score[group])] for group in groups])
 
 
 def write_generated(path: Path, generated: Sequence[GeneratedGrasps], provenance: dict | None = None) -> dict:

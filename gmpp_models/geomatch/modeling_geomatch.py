@@ -26,7 +26,7 @@ class GeoMatch(GraspModel):
         self.gripper_encoder = GCN(3, c.gcn_hidden, c.gcn_layers, c.embed_dim, checkpoint=c.checkpoint_encoders)
         self.object_proj = nn.Linear(c.embed_dim, c.proj_dim, bias=False)
         self.gripper_proj = nn.Linear(c.embed_dim, c.proj_dim, bias=False)
-        self.ar_heads = ARHeads(c.num_keypoints, c.proj_dim, c.proj_dim, c.ar_hidden, c.ar_layers, c.checkpoint_heads)
+        self.ar_heads = ARHeads(c.num_keypoints, c.proj_dim, c.proj_dim, c.ar_hidden, c.ar_layers, c.checkpoint_heads, c.ar_geometry)
 
     def encode(self, batch: dict) -> Encoding:
         points = batch["object_points"] * self.config.input_scale

@@ -56,7 +56,7 @@ class GeoMatchPP(GraspModel):
         self.object_proj = nn.Linear(e, c.proj_dim, bias=False)
         self.gripper_proj = nn.Linear(e, c.proj_dim, bias=False)
         condition_dim = c.proj_dim * (2 if c.use_morphology else 1)
-        self.ar_heads = ARHeads(c.num_keypoints, c.proj_dim, condition_dim, c.ar_hidden, c.ar_layers, c.checkpoint_heads)
+        self.ar_heads = ARHeads(c.num_keypoints, c.proj_dim, condition_dim, c.ar_hidden, c.ar_layers, c.checkpoint_heads, c.ar_geometry)
         if c.encoders == "frozen":
             for name in ENCODER_MODULES:
                 getattr(self, name).requires_grad_(False)

@@ -1,5 +1,5 @@
 name: demo
-description: The embedded default end to end on CPU - GeoMatch++ (small, encoders from scratch) on each procedural hand held out, against random contacts and the dataset's own contacts.
+description: The embedded default end to end on CPU - GeoMatch++ (small, encoders from scratch, geometric AR inputs) on each procedural hand held out, against random contacts and the dataset's own contacts.
 paper: the out-of-domain protocol at demo scale (procedural hands, primitive objects)
 split: holdout
 # hold out each procedural hand in turn; the PR2 and Franka grippers are training data only
@@ -12,4 +12,6 @@ eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 
 scales:
   # clouds of ~0.1 m scaled to unit size; positives are ~2 % of 1024 points, so a balanced BCE weight of ~50;
   # 12 epochs of ~450 grasps (about 350 steps) keep the three trainings to ~9 minutes on 2 cores
-  small: {suffix: _small, epochs: 12, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 50.0, ar_pos_weight: 50.0}}
+  # ar_geometry: the AR heads also read distances and normal agreements to the earlier contacts (a gmpp option,
+  # docs/models.md); the paper's heads stay near chance in 12 epochs of this data
+  small: {suffix: _small, epochs: 12, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 50.0, ar_pos_weight: 50.0, ar_geometry: true}}
