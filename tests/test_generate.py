@@ -232,7 +232,7 @@ def test_generation_config_is_checked():
 
 
 # ------------------------------------------------------------------------------------------ evaluation
-def test_evaluate_counts_what_the_simulator_says_and_resumes(trained, small_data, tmp_path):
+def test_evaluate_counts_what_the_simulator_says_and_resumes(trained, small_data, tmp_path, monkeypatch):
     model = from_pretrained(trained)
     objects = ["primitive+can"]
     methods = [Method.from_model(model, "gmpp", objects=objects), Method.baseline("random", ["proc_tri3"], objects)]
@@ -254,6 +254,13 @@ def test_evaluate_counts_what_the_simulator_says_and_resumes(trained, small_data
     stamp = results.stat().st_mtime_ns
     assert evaluate(methods, DatasetInputs(small_data), None, "gendexgrasp", config, [0], tmp_path / "eval")["methods"] == report["methods"]
     assert results.stat().st_mtime_ns == stamp  # the finished run was read back, not redone
+    import gmpp_models.evaluation.run as run
+
+    fingerprint = run.code_fingerprint()
+    assert len(fingerprint) == 64 and fingerprint == run.code_fingerprint.__wrapped__()
+    monkeypatch.setattr(run, "code_fingerprint", lambda: "changed code")
+    evaluate(methods[:1], DatasetInputs(small_data), None, "gendexgrasp", config, [0], tmp_path / "eval")
+    assert results.stat().st_mtime_ns != stamp  # after a change to the decoding / IK / simulator code it is redone
 
 
 def test_methods_of_one_label_merge_into_one_row():

@@ -11,6 +11,7 @@ success rates with 95 % Wilson intervals (pooled over seeds), the spread over se
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass, field
@@ -115,8 +116,25 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
 def _settings_key(method: Method, protocol: str, protocol_sha: str, generation: GenerationConfig, seed: int, inputs) -> str:
     sources = {hand: _source_identity(source) for hand, source in method.sources.items()}
     text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocol, "protocol_sha256": protocol_sha,
-                       "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config}, sort_keys=True, default=str)
+                       "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config, "code": code_fingerprint()},
+                      sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """sha256 of the source files that decide a finished run's numbers (networks, decoding, IK, simulator), so that a
+    resumed evaluation recomputes rows after any change to them instead of reading back stale results."""
+    import gmpp_data.simulation
+    import gmpp_models
+
+    models, simulation = Path(gmpp_models.__file__).parent, Path(gmpp_data.simulation.__file__).parent
+    files = [models / "modeling.py", *(path for folder in ("layers", "geomatch", "geomatchpp", "generation")
+                                       for path in sorted((models / folder).glob("*.py"))), *sorted(simulation.glob("*.py"))]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
 
 
 def _source_identity(source) -> object:
