@@ -11,14 +11,15 @@ splits by input block, and W_d (p - c_j) = W_d p - W_d c_j, so
     layer0(x) = W_p f(p) + (sum_j W_d,j) p + (W_c cond + b - sum_j W_d,j c_j)
 
 with the bracket computed once per grasp. It is the same function (and the same parameters) as the plain
-Linear on the concatenation (tests compare the two).
-
-With `geometry` (a gmpp option, off in the paper's models) head n also reads, for each earlier contact j, the
-distance |p - c_j| and the normal agreement n(p) . n(c_j): "the opposite side, this far from the thumb" is then
-one ReLU of an input instead of a norm and the object's normals the MLP would have to learn from xyz. On the
-embedded default's 450 grasps the paper's heads stayed near chance after the demo's 12 epochs (docs/models.md). The differences are ordered contact by contact,
+Linear on the concatenation (tests compare the two). The differences are ordered contact by contact,
 (x, y, z) of c_0 first; the reference stacks them coordinate-major (x_0..x_{n-1}, y_0.., z_0..), which matters
 only when converting its weights.
+
+With `geometry` (a gmpp option, off in the paper's models) head n also reads, for each earlier contact j, the
+distance |p - c_j| and the normal agreement n(p) . n(c_j), after the differences: "the opposite side, this far
+from the thumb" is then one ReLU of an input instead of a norm and the object's normals the MLP would have to
+learn from xyz. On the embedded default's 450 grasps the paper's heads stayed near chance after the demo's 12
+epochs (docs/models.md).
 """
 
 from __future__ import annotations
