@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from gmpp_data.contacts import PATCH_SIZE
 from gmpp_data.errors import GmppError
 
 
@@ -159,7 +160,7 @@ class GraspModel(nn.Module):
 
     @torch.no_grad()
     def predict_contacts(self, batch: dict, ranks: Sequence[int] = (0,), sample: bool = False, temperature: float = 1.0,
-                         generator: torch.Generator | None = None, patch: int = 20) -> ContactPrediction:
+                         generator: torch.Generator | None = None, patch: int = PATCH_SIZE) -> ContactPrediction:
         """Decode contacts autoregressively (no teacher forcing).
 
         Args:
@@ -200,11 +201,8 @@ class GraspModel(nn.Module):
         activity[:, 0] = calibrated_map.sum(dim=1) / patch
         contacts = torch.zeros(batch_size * seeds, num_keypoints, 3, dtype=points.dtype, device=logits.device)  # model scale
         contacts[:, 0] = points[rows, index[:, 0]]
-        contact_normals = None if normals is None else torch.zeros_like(contacts)
-        if normals is not None:
-            contact_normals[:, 0] = normals[rows, index[:, 0]]
         for n in range(1, num_keypoints):
-            previous_normals = None if normals is None else contact_normals[:, :n]
+            previous_normals = None if normals is None else gather_rows(normals, index[:, :n])
             head = self.ar_heads.head(n, features, conditions, points, contacts[:, :n], normals, previous_normals).float()
             if sample:
                 choice = torch.multinomial(torch.softmax(head / temperature, dim=1), 1, generator=generator).squeeze(1)
@@ -215,8 +213,6 @@ class GraspModel(nn.Module):
             probability[:, n] = calibrated[rows, choice]
             activity[:, n] = calibrated.sum(dim=1) / patch
             contacts[:, n] = points[rows, choice]
-            if normals is not None:
-                contact_normals[:, n] = normals[rows, choice]
         activity = activity.clamp(max=1.0)
         active = activity >= 0.5
         active[:, 0] = True

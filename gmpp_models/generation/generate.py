@@ -302,8 +302,7 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
 def best_candidates(result, weights: np.ndarray, candidates: int) -> np.ndarray:
     """Row of the best of each consecutive group of `candidates` IK solutions: the lowest weighted keypoint RMS
     residual plus penetration depth (m). Weighted as the IK weighted its keypoints, so that keypoints predicted
-    out of contact count as little in the choice as in the fit. A last, shorter group (the dataset baseline's
-    few grasps) is chosen from in the same way."""
+    out of contact count as little in the choice as in the fit."""
     rows = np.arange(len(result.q))
     if candidates == 1:
         return rows

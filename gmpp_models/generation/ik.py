@@ -72,16 +72,23 @@ class IKConfig:
 
 @dataclass
 class IKResult:
-    """q (B, 9 + DoF) float64 with orthonormal r6; rms / max_error (B,) keypoint residuals (m); penetration (B,)
-    deepest hand surface point inside the object (m, "gmpp" only, else NaN); preset; errors (B, N) each
-    keypoint's distance to its target (m)."""
+    """q (B, 9 + DoF) float64 with orthonormal r6; errors (B, N) each keypoint's distance to its target (m);
+    penetration (B,) deepest hand surface point inside the object (m, "gmpp" only, else NaN); preset."""
 
     q: np.ndarray
-    rms: np.ndarray
-    max_error: np.ndarray
+    errors: np.ndarray
     penetration: np.ndarray
     preset: str
-    errors: np.ndarray
+
+    @property
+    def rms(self) -> np.ndarray:
+        """(B,) RMS keypoint residual (m)."""
+        return np.sqrt(np.mean(self.errors**2, axis=-1))
+
+    @property
+    def max_error(self) -> np.ndarray:
+        """(B,) largest keypoint residual (m)."""
+        return self.errors.max(axis=-1)
 
     def weighted_rms(self, weights: np.ndarray) -> np.ndarray:
         """(B,) sqrt(sum_n w_n e_n^2 / sum_n w_n): the residual as the IK weighted it."""
@@ -260,7 +267,7 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     if surface is not None:
         points = _apply(frames, *surface)
         penetration = torch.relu(-sdf(points.float())).amax(dim=-1).double().numpy()
-    return IKResult(q.numpy(), error.pow(2).mean(-1).sqrt().numpy(), error.amax(-1).numpy(), penetration, config.preset, error.numpy())
+    return IKResult(q.numpy(), error.numpy(), penetration, config.preset)
 
 
 def _surface(hand, count: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
