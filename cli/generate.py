@@ -85,7 +85,8 @@ def generate(
     console.print(table)
     rms, seconds = summary["ik_rms_mm"], summary["seconds_per_grasp"]
     console.print(f"IK residual: median {rms['median']} mm, 95th percentile {rms['p95']} mm, {100 * summary['ik_under_2mm']:.0f} % under 2 mm; "
-                  f"seconds per grasp: contacts {seconds['contacts']:.3f}, IK {seconds['ik']:.3f}")
+                  f"seconds per grasp: contacts {seconds['contacts']:.3f}, IK {seconds['ik']:.3f}"
+                  + (f" ({summary['ik_solves_per_grasp']} candidate solves each)" if summary["ik_solves_per_grasp"] > 1 else ""))
     console.print(f"wrote {out} and {out.with_name(out.stem + '.generation.json')}")
 
 

@@ -198,7 +198,7 @@ def test_candidates_keep_the_lowest_residual_plus_penetration_of_each_group(trai
     assert all_contacts.rank.tolist() == [0, 1, 2, 5, 6, 7]  # keypoint 0 at ranks r .. r + 2
     for source, contacts in (("model", all_contacts), ("random", random_contacts(len(obj["points"]), 6, 6, np.random.default_rng(0)))):
         generated = generate_grasps(model if source == "model" else source, "proc_tri3", ["primitive+can"], inputs, config)
-        assert len(generated) == 2
+        assert len(generated) == 2 and generated.summary()["ik_solves_per_grasp"] == 3
         # solve every candidate independently and score it: weighted RMS (the IK's weights) + penetration
         weights = np.where(contacts.active, 1.0, config.inactive_weight)
         result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights,

@@ -226,6 +226,7 @@ class GeneratedGrasps:
             "ik_preset": self.config.ik.preset, "ik_rms_mm": {"median": _median_mm(self.rms), "p95": _quantile_mm(self.rms, 0.95)},
             "ik_under_2mm": float(np.mean(self.rms < 0.002)) if len(self) else None,
             "seconds_per_grasp": {k: round(v / count, 5) for k, v in self.timing.items()},
+            "ik_solves_per_grasp": self.config.candidates,  # seconds_per_grasp is per kept grasp: all its candidates' IK
         }
 
 
