@@ -460,7 +460,7 @@ def test_zoo_entries_are_valid_recipes():
     from dataclasses import fields as dataclass_fields
 
     from gmpp_data.dataset import PreprocessConfig
-    from gmpp_models.zoo import list_zoo, zoo_weights
+    from gmpp_models.zoo import list_zoo, zoo_dir, zoo_weights
 
     entries = list_zoo()
     names = {e.name for e in entries}
@@ -473,6 +473,9 @@ def test_zoo_entries_are_valid_recipes():
         if entry.status == "recipe":
             with pytest.raises(GmppError, match="train it: gmpp train"):
                 zoo_weights(entry.name)
+    # a shipped checkpoint folder holds the checkpoint and nothing else (no eval outputs written into it by mistake)
+    for folder in (p for p in zoo_dir().iterdir() if p.is_dir()):
+        assert sorted(f.name for f in folder.iterdir()) == ["README.md", "config.json", "model.safetensors"], folder.name
 
 
 def test_zoo_entry_with_weights_loads_and_checks_its_hash(tmp_path, monkeypatch):
