@@ -21,16 +21,19 @@ from gmpp_data.hands import load_hand, rest_pose_cloud
 from gmpp_data.morphology import morphology_graph
 from gmpp_data.objects import PRIMITIVE_OBJECTS, convex_decomposition, load_object, mesh_statistics, object_point_cloud, write_decomposed_urdf
 
-EMBEDDED_HANDS = ("proc_pinch2", "proc_tri3", "proc_quad4", "proc_penta5", "pr2_gripper", "franka_hand")
+# Six `sample_gripper_spec` hands (proc_seed<N>) widen the training morphologies: with only the other two named
+# procedural hands and the two parallel grippers, the demo's model did not transfer (docs/generation.md).
+TRAINING_HANDS = ("proc_seed1", "proc_seed4", "proc_seed6", "proc_seed8", "proc_seed12", "proc_seed24")
+EMBEDDED_HANDS = ("proc_pinch2", "proc_tri3", "proc_quad4", "proc_penta5", "pr2_gripper", "franka_hand") + TRAINING_HANDS
 EMBEDDED_OBJECTS = tuple(f"primitive+{name}" for name in PRIMITIVE_OBJECTS) + ("pybullet+duck",)
 EMBEDDED_DATA = Path(__file__).parent / "embedded_data"
 EMBEDDED_GRASPS = EMBEDDED_DATA / "MultiDex"
 
-# The recipe of the shipped grasps: 17 household-scale objects; three procedural hands of 2, 3 and 4 fingers and
-# pybullet_data's PR2 gripper and Franka hand (about 17 CPU minutes per hand; proc_penta5 is left to `gmpp
-# synthesize` to keep the rebuild short).
+# The recipe of the shipped grasps: 17 household-scale objects; three named procedural hands of 2, 3 and 4 fingers,
+# six sampled ones of 3 and 4 fingers, and pybullet_data's PR2 gripper and Franka hand (about 17 CPU minutes per
+# hand, about 3 CPU hours in all; proc_penta5 is left to `gmpp synthesize` to keep the rebuild short).
 RECIPE = {
-    "hands": ["proc_pinch2", "proc_tri3", "proc_quad4", "pr2_gripper", "franka_hand"],
+    "hands": ["proc_pinch2", "proc_tri3", "proc_quad4", "pr2_gripper", "franka_hand", *TRAINING_HANDS],
     "objects": [
         "primitive+box_small", "primitive+box_medium", "primitive+can", "primitive+ball", "primitive+small_ball",
         "primitive+capsule", "primitive+ring", "primitive+cone", "primitive+handle", "primitive+marker", "primitive+bottle",

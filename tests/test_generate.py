@@ -338,6 +338,24 @@ def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
         training_plan(recipe, small_data, tmp_path, "small")
 
 
+def test_demo_zoo_entries_are_what_the_demo_recipe_trains():
+    """The zoo's demo checkpoints must be retrained whenever the demo recipe's training settings change."""
+    from gmpp_models.zoo import list_zoo
+
+    demo = load_recipe("demo")
+    scale = demo.scales["small"]
+    entries = {entry.name: entry for entry in list_zoo()}
+    for hand in demo.hands:
+        entry = entries[f"gmpp_demo_holdout_{hand}"]
+        command = entry.command + " "
+        assert f"--split holdout_{hand} " in command and entry.data["held_out_hands"] == [hand]
+        assert f"--model {demo.rows[0].model}{scale['suffix']} " in command
+        for flag, key in (("--epochs", "epochs"), ("--batch-size", "batch_size"), ("--lr", "lr")):
+            assert f"{flag} {scale[key]} " in command, (entry.name, flag)
+        for key, value in scale["model_args"].items():
+            assert f"--model-arg {key}={str(value).lower() if isinstance(value, bool) else value} " in command, (entry.name, key)
+
+
 def test_recipe_rows_take_encoders_from_earlier_rows(small_data, tmp_path):
     text = "name: t\nsplit: holdout\nhands: all\nrows:\n  - {label: GM, model: geomatch}\n  - {label: GM++, model: geomatchpp, init_encoders: GM}\nscales: {small: {suffix: _small, epochs: 1}}\n"
     (tmp_path / "t.yaml").write_text(text)
