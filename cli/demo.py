@@ -1,6 +1,7 @@
-"""`gmpp demo`: the main job, offline, on the embedded default: the shipped grasps of three procedural hands
-are preprocessed, a small GeoMatch++ is trained with each hand held out in turn, grasps are generated for the
-held-out hand on unseen objects and simulated, against random contacts (gmpp_models/experiments/demo.py).
+"""`gmpp demo`: the main job, offline, on the embedded default: the shipped grasps of eleven hands are
+preprocessed, a small GeoMatch++ is trained with each named procedural hand held out in turn, grasps are
+generated for the held-out hand on unseen objects and simulated, against random contacts
+(gmpp_models/experiments/demo.py).
 
 Example:
     gmpp demo --out demo-out          # run again to resume; rm -rf demo-out to start over
