@@ -340,6 +340,7 @@ def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
 
 def test_demo_zoo_entries_are_what_the_demo_recipe_trains():
     """The zoo's demo checkpoints must be retrained whenever the demo recipe's training settings change."""
+    from gmpp_data.embedded import RECIPE
     from gmpp_models.zoo import list_zoo
 
     demo = load_recipe("demo")
@@ -349,6 +350,7 @@ def test_demo_zoo_entries_are_what_the_demo_recipe_trains():
         entry = entries[f"gmpp_demo_holdout_{hand}"]
         command = entry.command + " "
         assert f"--split holdout_{hand} " in command and entry.data["held_out_hands"] == [hand]
+        assert entry.data["hands"] == sorted(RECIPE["hands"])  # every hand of demo.h5, the held-out one included
         assert f"--model {demo.rows[0].model}{scale['suffix']} " in command
         for flag, key in (("--epochs", "epochs"), ("--batch-size", "batch_size"), ("--lr", "lr")):
             assert f"{flag} {scale[key]} " in command, (entry.name, flag)
