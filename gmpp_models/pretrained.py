@@ -67,7 +67,9 @@ def save_pretrained(model, directory: Path, data: dict | None = None, training: 
     staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", dir=directory.parent))
     try:
         tensors = {k: v.detach().to("cpu").contiguous() for k, v in model.state_dict().items()}
-        save_file(tensors, staging / WEIGHTS_FILE, metadata={"format": FORMAT_NAME, "type": meta["type"]})
+        # one metadata key: safetensors writes its metadata map in hash order, so two keys would make the same
+        # weights give different bytes from run to run (the model type is in config.json)
+        save_file(tensors, staging / WEIGHTS_FILE, metadata={"format": FORMAT_NAME})
         (staging / CONFIG_FILE).write_text(json.dumps(meta, indent=2, sort_keys=False) + "\n")
         (staging / CARD_FILE).write_text(model_card(model, meta))
         if directory.exists():

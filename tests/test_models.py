@@ -447,6 +447,14 @@ def _edit_config(folder, **changes):
     (folder / "config.json").write_text(json.dumps(meta))
 
 
+def test_the_same_model_saves_to_the_same_bytes(tmp_path):
+    model, first = _saved(tmp_path)
+    expected = {path.name: path.read_bytes() for path in first.iterdir()}
+    for copy in range(8):  # a metadata map written in hash order differed in about half of the saves
+        folder = model.save_pretrained(tmp_path / f"copy{copy}")
+        assert {path.name: path.read_bytes() for path in folder.iterdir()} == expected, copy
+
+
 def test_checkpoint_files_are_not_pickles(tmp_path):
     _, folder = _saved(tmp_path)
     for path in folder.iterdir():
