@@ -22,16 +22,16 @@ from cli.experiment import print_report, train_progress
 def demo(
     out: Path = typer.Option(Path("demo-out"), "--out", help="Output folder (demo.h5, train/, eval/)."),
     seed: int = typer.Option(0, "--seed", help="Seeds preprocessing and training."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for preprocessing and simulation."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for preprocessing, training (side by side) and simulation."),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Training epochs per model (default: the demo recipe's)."),
 ):
     """Preprocess -> train (each hand held out) -> generate -> simulate on the embedded default; print the table."""
     from gmpp_models.experiments.demo import run_demo
 
-    progress, callbacks = train_progress()
+    progress, new_callbacks = train_progress()
     with progress:
         task = progress.add_task("demo", total=None, item="")
-        report = run_demo(out, seed, workers, epochs, on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=callbacks,
+        report = run_demo(out, seed, workers, epochs, on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=new_callbacks,
                           on_grasp=lambda: progress.update(task, advance=1))
     print_report(report, out)
     console.print("the rows: a small GeoMatch++ for each held-out hand, random contacts, and the dataset's own contacts (the ceiling); same IK and simulator")

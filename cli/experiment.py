@@ -56,21 +56,27 @@ def show(name: str = typer.Argument(..., help="Recipe name or YAML file."),
 
 
 def train_progress():
-    """A rich progress display and TrainCallbacks that drive it (one bar per training run, one for grasps)."""
+    """A rich progress display and a factory of TrainCallbacks, each driving its own bar (runs may train side by
+    side)."""
     from gmpp_models.training import TrainCallbacks
 
     progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
                         console=console, transient=False)
-    state = {"task": None}
 
-    def on_start(summary):
-        state["task"] = progress.add_task(f"train {summary['model']}", total=summary["epochs"], completed=summary.get("resumed_from") or 0, item="")
+    def new_callbacks():
+        state = {"task": None}
 
-    def on_epoch_end(row):
-        loss = row.get("train_loss", row.get("loss"))
-        progress.update(state["task"], advance=1, item=f"loss {loss:.3f}" if isinstance(loss, float) else "")
+        def on_start(summary):
+            run = Path(summary["out"])
+            state["task"] = progress.add_task(f"train {run.parent.name}/{run.name}", total=summary["epochs"], completed=summary.get("resumed_from") or 0, item="")
 
-    return progress, TrainCallbacks(on_start=on_start, on_epoch_end=on_epoch_end)
+        def on_epoch_end(row):
+            loss = row.get("train_loss", row.get("loss"))
+            progress.update(state["task"], advance=1, item=f"loss {loss:.3f}" if isinstance(loss, float) else "")
+
+        return TrainCallbacks(on_start=on_start, on_epoch_end=on_epoch_end)
+
+    return progress, new_callbacks
 
 
 def print_report(report: dict, out: Path) -> None:
@@ -91,18 +97,18 @@ def run(
     seeds: Optional[int] = typer.Option(None, "--seeds", min=1, help="Evaluation seeds (default: the recipe's)."),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Override the scale's epochs."),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Simulation worker processes."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for training (side by side, on CPU) and simulation."),
     json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ):
     """Train every row of a recipe (reusing finished runs), evaluate with its baselines, print the table."""
     from gmpp_models.experiments import load_recipe, run_experiment
 
     recipe = load_recipe(name)
-    progress, callbacks = train_progress()
+    progress, new_callbacks = train_progress()
     with progress:
         grasps = progress.add_task("simulate", total=None, item="")
         report = run_experiment(recipe, data, out, scale, assets, seed, seeds, epochs, workers,
-                                on_stage=lambda stage: progress.update(grasps, item=stage), train_callbacks=callbacks,
+                                on_stage=lambda stage: progress.update(grasps, item=stage), train_callbacks=new_callbacks,
                                 on_grasp=lambda: progress.update(grasps, advance=1))
     if json:
         print_json(report)

@@ -36,7 +36,7 @@ def _command_line(config) -> str:
     defaults = TrainConfig(data=config.data)
     flags = {"holdout_hand": "--holdout-hand", "split": "--split", "init_encoders": "--init-encoders", "epochs": "--epochs",
              "batch_size": "--batch-size", "lr": "--lr", "seed": "--seed", "workers": "--workers", "val_fraction": "--val-fraction",
-             "val_by": "--val-by", "precision": "--precision", "device": "--device", "keep_checkpoints": "--keep-checkpoints"}
+             "val_by": "--val-by", "precision": "--precision", "device": "--device", "threads": "--threads", "keep_checkpoints": "--keep-checkpoints"}
     words = ["gmpp", "train", "--data", config.data, "--model", config.model]
     for name, flag in flags.items():
         value = getattr(config, name)
@@ -89,6 +89,7 @@ def train(
     mask_inactive: Optional[bool] = typer.Option(None, "--mask-inactive/--keep-inactive", help="Leave keypoints beyond 4 cm out of the losses (default: keep, as the reference)."),
     precision: str = typer.Option("auto", "--precision", help="auto, fp32, bf16 or fp16 (auto: bf16/fp16 on GPU, fp32 on CPU)."),
     device: str = typer.Option("auto", "--device", help="auto, cpu or cuda."),
+    threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Torch CPU threads (default: torch's). CPU weights depend on it; the demo's runs use 1."),
     keep_checkpoints: int = typer.Option(2, "--keep-checkpoints", min=0, help="Epoch checkpoints kept (0: all)."),
     model_arg: List[str] = typer.Option([], "--model-arg", help="Model config override NAME=VALUE (repeat), e.g. temperature=0.1."),
     tensorboard: bool = typer.Option(True, "--tensorboard/--no-tensorboard", help="Write TensorBoard events when installed."),
@@ -101,7 +102,7 @@ def train(
         data=str(data), model=model, out=str(out), split=split, holdout_hand=holdout_hand, model_args=_model_args(model_arg),
         init_encoders=init_encoders, freeze_encoders=freeze_encoders, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed,
         workers=workers, resume=resume, val_fraction=val_fraction, val_by=val_by, augment=augment, mask_inactive=mask_inactive,
-        precision=precision, device=device, keep_checkpoints=keep_checkpoints, tensorboard=tensorboard,
+        precision=precision, device=device, threads=threads, keep_checkpoints=keep_checkpoints, tensorboard=tensorboard,
     )
     config.command = _command_line(config)
     main_process = int(os.environ.get("RANK", "0")) == 0

@@ -124,7 +124,7 @@ def model_card(model, meta: dict) -> str:
     if training:
         command = training.get("command")
         lines += [f"- command: `{command}`" if command else "- command: not recorded (trained through the Python API)"]
-        for key in ("epochs", "batch_size", "lr", "betas", "grad_clip_value", "seed", "precision", "world_size", "augment", "mask_inactive", "init_encoders"):
+        for key in ("epochs", "batch_size", "lr", "betas", "grad_clip_value", "seed", "precision", "world_size", "threads", "augment", "mask_inactive", "init_encoders"):
             if key in training:
                 lines.append(f"- {key}: {training[key]}")
         lines.append(f"- losses: BCE pos_weight {config['contact_pos_weight']} (contact) / {config['ar_pos_weight']} (AR), weights {config['contact_loss_weight']} / {config['ar_loss_weight']}")

@@ -271,3 +271,43 @@ def test_check_dataset_compatible(tiny, tmp_path):
     model.data["preprocess"]["rest_pose"] = "quarter"
     with pytest.raises(GmppError, match="preprocessing rest_pose is 'mid', the model was trained with 'quarter'"):
         check_dataset_compatible(model, tiny)
+
+
+# ------------------------------------------------------------------------------ runs side by side
+def _runs(tiny, root):
+    """Three runs; the frozen GeoMatch++ is listed before the GeoMatch whose encoders it needs."""
+    return [config(tiny, root / "a", model="geomatchpp_scratch_small", epochs=2, seed=1),
+            config(tiny, root / "pp", model="geomatchpp_small", init_encoders=str(root / "gm" / "model"), epochs=1),
+            config(tiny, root / "gm", epochs=1)]
+
+
+def test_runs_side_by_side_equal_runs_in_turn_and_wait_for_their_encoders(tiny, tmp_path):
+    from gmpp_models.training import train_runs
+
+    train_runs(_runs(tiny, tmp_path / "turn"), processes=1)
+    events = []
+
+    def new_callbacks():
+        return TrainCallbacks(on_start=lambda summary: events.append(("start", summary["out"])),
+                              on_epoch_end=lambda row: events.append(("epoch", row["epoch"])))
+
+    train_runs(_runs(tiny, tmp_path / "side"), processes=2, new_callbacks=new_callbacks)
+    for name in ("a", "pp", "gm"):
+        a, b = weights(tmp_path / "turn" / name / "model"), weights(tmp_path / "side" / name / "model")
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a), name
+    # the frozen encoders are the GeoMatch's: it waited for them
+    gm, pp = weights(tmp_path / "side" / "gm" / "model"), weights(tmp_path / "side" / "pp" / "model")
+    assert torch.equal(gm["object_encoder.gc0.weight"], pp["object_encoder.gc0.weight"])
+    # the callbacks ran here, once per run and epoch
+    assert sorted(out for kind, out in events if kind == "start") == sorted(str(tmp_path / "side" / n) for n in ("a", "pp", "gm"))
+    assert sorted(epoch for kind, epoch in events if kind == "epoch") == [1, 1, 1, 2]
+
+
+def test_a_refused_run_side_by_side_raises_its_one_line_error(tiny, tmp_path):
+    from gmpp_models.training import train_runs
+
+    runs = [config(tiny, tmp_path / "a", epochs=1), config(tiny, tmp_path / "bad", model="geomatchpp_small", init_encoders=str(tmp_path / "nothing"))]
+    with pytest.raises(GmppError, match="not a gmpp checkpoint") as caught:
+        train_runs(runs, processes=2)
+    assert "\n" not in str(caught.value)
+    assert not (tmp_path / "bad" / "model").exists()

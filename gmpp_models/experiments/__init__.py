@@ -9,7 +9,8 @@ training, for CPUs and the embedded default; a scale may set epochs, batch_size,
     report = run_experiment(load_recipe("out_of_domain"), "multidex.h5", Path("runs/ood"), scale="paper", assets=DATA)
 
 Training runs go to `out/train/<split>/<row>/`, the evaluation to `out/eval/` (table.md/.csv/.png). Both
-resume: a finished training run is reused, an interrupted one continues from its last checkpoint.
+resume: a finished training run is reused, an interrupted one continues from its last checkpoint. On CPU the
+runs train side by side over `workers` processes, one torch thread each (the weights do not depend on it).
 """
 
 from __future__ import annotations
@@ -124,28 +125,36 @@ def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int =
 
 def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", assets: Path | None = None, seed: int = 0,
                    seeds: int | None = None, epochs: int | None = None, workers: int = 1,
-                   on_stage: Callable[[str], None] | None = None, train_callbacks=None,
+                   on_stage: Callable[[str], None] | None = None, train_callbacks: Callable[[], object] | None = None,
                    on_grasp: Callable[[], None] | None = None) -> dict:
     """Train every row (reusing finished runs, resuming interrupted ones), then evaluate all of them with the
-    baselines and write the tables into `out/eval/`. Returns the evaluation report."""
+    baselines and write the tables into `out/eval/`. Returns the evaluation report.
+
+    On CPU every training runs on one torch thread, `workers` of them side by side (training/side_by_side.py),
+    so the weights do not depend on `workers`. `train_callbacks` makes the TrainCallbacks of one run."""
     from gmpp_models.evaluation import Method, evaluate, write_tables
     from gmpp_models.generation import IKConfig
     from gmpp_models.generation.generate import DatasetInputs, GenerationConfig
     from gmpp_models.pretrained import from_pretrained
-    from gmpp_models.training import train
+    from gmpp_models.training import train, train_runs
+    from gmpp_models.training.loop import resolve_device
 
     out = Path(out)
     settings = dict(recipe.eval)
     plan = training_plan(recipe, data, out, scale, seed, epochs)
+    todo = [replace(c, resume=(Path(c.out) / "checkpoints").is_dir() and any((Path(c.out) / "checkpoints").iterdir()))
+            for c in (item["config"] for item in plan) if not (Path(c.out) / "model" / "config.json").is_file()]
+    on_cpu = all(resolve_device(c.device).type == "cpu" for c in todo)
+    if todo and on_stage:
+        on_stage(f"train {len(todo)} of {len(plan)} runs" + (" side by side" if on_cpu and workers > 1 and len(todo) > 1 else ""))
+    if on_cpu:
+        train_runs(todo, workers, train_callbacks)
+    else:  # a GPU: one run after the other, as `gmpp train` would
+        for config in todo:
+            train(config, train_callbacks() if train_callbacks else None)
     methods = []
-    for step, item in enumerate(plan, 1):
-        config = item["config"]
-        model_dir = Path(config.out) / "model"
-        if not (model_dir / "config.json").is_file():
-            if on_stage:
-                on_stage(f"train {step}/{len(plan)}: {item['row'].label} on {item['split']}")
-            resume = (Path(config.out) / "checkpoints").is_dir() and any((Path(config.out) / "checkpoints").iterdir())
-            train(replace(config, resume=resume), train_callbacks)
+    for item in plan:
+        model_dir = Path(item["config"].out) / "model"
         model = from_pretrained(model_dir)
         methods.append(Method.from_model(model, item["row"].label, hands=item["hands"], checkpoint=str(model_dir)))
     test_objects = methods[0].objects

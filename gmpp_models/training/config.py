@@ -39,6 +39,8 @@ class TrainConfig:
         mask_inactive: None = the model's default (False: the reference's loss).
         precision: "auto" (bf16 on GPUs that have it, else fp16; fp32 on CPU), "fp32", "bf16", "fp16".
         device: "auto" (cuda:LOCAL_RANK when available, else cpu), "cpu" or "cuda".
+        threads: torch CPU threads of this process (None = torch's default). On CPU the weights depend on it:
+            the same seed and thread count give the same weights, bit for bit.
         keep_checkpoints: epoch checkpoints kept (the newest ones; 0 = keep all).
         tensorboard: also write TensorBoard event files when the tensorboard package is installed.
         command: the command line that started the run (recorded in run.json and the model card).
@@ -64,6 +66,7 @@ class TrainConfig:
     mask_inactive: bool | None = None
     precision: str = "auto"
     device: str = "auto"
+    threads: int | None = None
     keep_checkpoints: int = 2
     tensorboard: bool = True
     command: str | None = None
@@ -92,6 +95,8 @@ class TrainConfig:
             raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.device not in ("auto", "cpu", "cuda"):
             raise ConfigError(f"device must be auto, cpu or cuda, got {self.device!r}")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads < 1):
+            raise ConfigError(f"threads must be a positive integer, got {self.threads!r}")
         if not isinstance(self.keep_checkpoints, int) or self.keep_checkpoints < 0:
             raise ConfigError(f"keep_checkpoints must be >= 0, got {self.keep_checkpoints!r}")
 

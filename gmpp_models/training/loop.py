@@ -7,9 +7,9 @@ single-process step on the whole global batch. After each epoch: validation on t
 part, a metrics row (metrics.csv, TensorBoard), and a checkpoint with optimizer and RNG state
 (training/checkpoint.py). The last epoch is the reported model, written to `<out>/model/` (A17).
 
-On CPU, a run is deterministic for its seed, and an interrupted run resumed with `resume=True` ends with
-the same weights, bit for bit, as an uninterrupted one (checkpoints are per epoch; an interrupted epoch is
-redone).
+On CPU, a run is deterministic for its seed and thread count (`TrainConfig.threads`), and an interrupted
+run resumed with `resume=True` ends with the same weights, bit for bit, as an uninterrupted one
+(checkpoints are per epoch; an interrupted epoch is redone).
 """
 
 from __future__ import annotations
@@ -147,6 +147,9 @@ def train(config: TrainConfig, callbacks: TrainCallbacks | None = None) -> Train
     model folder (`<out>/model`) and the metrics history."""
     callbacks = callbacks or TrainCallbacks()
     device = resolve_device(config.device)
+    threads = torch.get_num_threads()
+    if config.threads is not None:
+        torch.set_num_threads(config.threads)
     dist_state = distributed.setup(device.type)
     finished = False
     try:
@@ -154,6 +157,7 @@ def train(config: TrainConfig, callbacks: TrainCallbacks | None = None) -> Train
         finished = True
         return result
     finally:
+        torch.set_num_threads(threads)
         if finished:
             distributed.teardown(dist_state)
         elif dist_state.enabled and torch.distributed.is_initialized():
@@ -200,7 +204,8 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
     model.training_info = {
         "command": config.command, "model": config.model, "epochs": epochs, "batch_size": batch_size, "lr": lr,
         "betas": list(model_cfg.betas), "grad_clip_value": model_cfg.grad_clip_value, "seed": config.seed,
-        "precision": precision, "world_size": dist_state.world_size, "device": device.type, "augment": config.augment,
+        "precision": precision, "world_size": dist_state.world_size, "device": device.type,
+        "threads": torch.get_num_threads() if device.type == "cpu" else None, "augment": config.augment,
         "mask_inactive": model_cfg.mask_inactive, "init_encoders": config.init_encoders,
         "val_fraction": config.val_fraction, "val_by": config.val_by, "workers": config.workers,
     }
