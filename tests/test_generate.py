@@ -352,6 +352,7 @@ def test_demo_zoo_entries_are_what_the_demo_recipe_trains():
         assert f"--split holdout_{hand} " in command and entry.data["held_out_hands"] == [hand]
         assert entry.data["hands"] == sorted(RECIPE["hands"])  # every hand of demo.h5, the held-out one included
         assert f"--model {demo.rows[0].model}{scale['suffix']} " in command
+        assert "--threads 1 " in command  # the demo trains each run on one torch thread (train_runs): CPU weights depend on it
         for flag, key in (("--epochs", "epochs"), ("--batch-size", "batch_size"), ("--lr", "lr")):
             assert f"{flag} {scale[key]} " in command, (entry.name, flag)
         for key, value in scale["model_args"].items():

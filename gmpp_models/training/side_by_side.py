@@ -2,7 +2,7 @@
 
 Small models on few cores use threads poorly: one demo training on two threads runs only 1.4-1.5x faster than
 on one thread, so three single-thread runs sharing two cores finish sooner than three two-thread runs in turn
-(benchmarks/bench_train.py --side-by-side). A single-thread run's arithmetic does not depend on what runs
+(benchmarks/bench_train_side_by_side.py). A single-thread run's arithmetic does not depend on what runs
 beside it, so its weights are the same bit for bit however many processes there are: `--workers` changes the
 time, not the result.
 

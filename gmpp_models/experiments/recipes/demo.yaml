@@ -12,7 +12,7 @@ baselines: [random, dataset]   # dataset: the shipped grasps' own contacts, the 
 eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 40, 50]}
 scales:
   # clouds of ~0.1 m scaled to unit size; positives are ~2 % of 1024 points, so a balanced BCE weight of ~50;
-  # 4 epochs of ~1,330 grasps (about 330 steps) keep the three trainings to ~13 minutes on 2 cores
+  # 4 epochs of ~1,330 grasps (about 330 steps): the three trainings take ~9 minutes side by side on 2 cores
   # ar_geometry: the AR heads also read distances and normal agreements to the earlier contacts (a gmpp option,
   # docs/models.md); the paper's heads stayed near chance in 12 epochs of the earlier 695-grasp demo data
   small: {suffix: _small, epochs: 4, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 50.0, ar_pos_weight: 50.0, ar_geometry: true}}
