@@ -165,3 +165,32 @@ def test_cli_bad_input_exits_2(args, message, tmp_path):
     result = runner.invoke(app, ["synthesize", *args, "--out", str(tmp_path)])
     assert result.exit_code == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not any(tmp_path.rglob("*.pt"))
+
+
+def test_diverse_subset_is_greedy_farthest_selection_over_the_joints():
+    from gmpp_data.synthesis.pipeline import diverse_subset
+
+    rng = np.random.default_rng(3)
+    q = np.concatenate([rng.normal(size=(12, 9)), rng.uniform(0, 1, size=(12, 4))], axis=1)  # 9 pose numbers, 4 joints
+    picked = [0]  # brute force: the next grasp is the one whose nearest picked grasp (in joint space) is farthest
+    while len(picked) < 5:
+        gaps = [min(np.linalg.norm(q[i, 9:] - q[j, 9:]) for j in picked) if i not in picked else -1 for i in range(len(q))]
+        picked.append(int(np.argmax(gaps)))
+    np.testing.assert_array_equal(diverse_subset(q, 5), q[sorted(picked)])
+    spread = lambda x: np.std(x[:, 9:], axis=0, ddof=1).mean()
+    assert spread(diverse_subset(q, 5)) > spread(q[:5])
+    np.testing.assert_array_equal(diverse_subset(q, 20), q)  # fewer than asked: all of them
+
+
+def test_a_larger_pool_keeps_the_most_spread_grasps(synthesised, tmp_path):
+    out, first = synthesised
+    pooled = synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", pool=3)
+    assert pooled["pool"] == 3 and pooled["tried"] >= first["tried"] and pooled["objects"] == first["objects"]
+    a = read_multidex(out / "proc_pinch2" / "proc_pinch2.pt", q_dims={"proc_pinch2": 13})
+    b = read_multidex(tmp_path / "proc_pinch2" / "proc_pinch2.pt", q_dims={"proc_pinch2": 13})
+    for name in first["objects"]:
+        qa = np.stack([g for g, o in zip(a.q, a.object_names) if o == name])
+        qb = np.stack([g for g, o in zip(b.q, b.object_names) if o == name])
+        np.testing.assert_array_equal(qa[0], qb[0])  # the same batches come first; the selection starts from their first grasp
+    print(f"joint diversity: first {first['joint_diversity']:.3f} rad, pool 3 {pooled['joint_diversity']:.3f} rad")
+    assert pooled["joint_diversity"] > first["joint_diversity"]

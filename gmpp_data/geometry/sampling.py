@@ -11,11 +11,11 @@ import trimesh
 
 
 def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | list[int] = 0) -> np.ndarray:
-    """Greedy farthest-point sampling.
+    """Greedy farthest-point sampling (Euclidean, in any dimension: surface points, joint configurations).
 
     Parameters
     ----------
-    points : (n, 3) float
+    points : (n, d) float
     count : number of points to keep, at most n
     start_index : index of the first point kept, or a list of indices that are kept first (the rest are then
         picked as far as possible from all of them)
@@ -25,13 +25,13 @@ def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | l
     (count,) int64 indices into `points`, in the order they were picked. Ties go to the lowest index.
     """
     points = np.asarray(points, dtype=np.float64)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise ValueError(f"points must be (n, 3), got {points.shape}")
+    if points.ndim != 2 or points.shape[1] == 0:
+        raise ValueError(f"points must be (n, d), got {points.shape}")
     n = len(points)
     start = np.atleast_1d(np.asarray(start_index, dtype=np.int64))
     if not len(start) <= count <= n or count == 0:
         raise ValueError(f"cannot pick {count} points out of {n} starting from {len(start)}")
-    columns = np.ascontiguousarray(points.T)  # (3, n): per-axis arrays make each step 4x faster than (n, 3)
+    columns = np.ascontiguousarray(points.T)  # (d, n): per-axis arrays make each step 4x faster than (n, d)
     picked = np.empty(count, dtype=np.int64)
     picked[: len(start)] = start
     nearest = np.full(n, np.inf)
@@ -40,7 +40,7 @@ def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | l
     def update(index: int) -> None:
         np.subtract(columns[0], columns[0, index], out=scratch)
         np.multiply(scratch, scratch, out=distance)
-        for axis in (1, 2):
+        for axis in range(1, len(columns)):
             np.subtract(columns[axis], columns[axis, index], out=scratch)
             np.multiply(scratch, scratch, out=scratch)
             np.add(distance, scratch, out=distance)

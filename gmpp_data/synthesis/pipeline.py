@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from gmpp_data.errors import GmppError
+from gmpp_data.geometry.sampling import farthest_point_sampling
 from gmpp_data.hands import load_hand
 from gmpp_data.multidex import write_multidex
 from gmpp_data.objects import load_object
@@ -82,8 +83,10 @@ class SimulationFilter:
 def synthesize_object(
     hand, object_name: str, assets: Path | None, per_object: int, config: SynthesisConfig, rule: KeepRule,
     physics: PhysicsFilter | None = None, max_batches: int = 8, contacts_file: Path | None = None, on_batch=None,
+    pool: int = 1,
 ) -> ObjectResult:
-    """Anneal batches for one object until `per_object` grasps are kept (or `max_batches` are spent)."""
+    """Anneal batches for one object until `pool * per_object` grasps pass (or `max_batches` are spent), and
+    keep `per_object` of them: the first ones (pool 1), or the most spread in joint space (`diverse_subset`)."""
     start = time.process_time()
     asset = load_object(object_name, assets)
     sdf = object_sdf(asset)
@@ -102,10 +105,20 @@ def synthesize_object(
         kept.append(candidates)
         if on_batch:
             on_batch(object_name, batch, sum(len(k) for k in kept))
-        if sum(len(k) for k in kept) >= per_object:
+        if sum(len(k) for k in kept) >= pool * per_object:
             break
-    q = np.concatenate(kept)[:per_object] if kept else np.zeros((0, hand.q_dim))
+    q = np.concatenate(kept) if kept else np.zeros((0, hand.q_dim))
+    q = q[:per_object] if pool == 1 else diverse_subset(q, per_object)
     return ObjectResult(object_name, q, tried, passed, time.process_time() - start)
+
+
+def diverse_subset(q: np.ndarray, count: int) -> np.ndarray:
+    """`count` grasps of `q` (K, 9 + joints), by farthest-point selection over the joint angles starting from the
+    first grasp: the per-joint spread of the kept grasps (the diversity bar) grows with the pool they come from.
+    With `count` >= K or no joints, the first `count` grasps."""
+    if len(q) <= count or q.shape[1] <= 9:
+        return q[:count]
+    return q[np.sort(farthest_point_sampling(q[:, 9:], count))]
 
 
 def _batch_seed(seed: int, object_name: str, batch: int) -> int:
@@ -114,9 +127,9 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
 
 
 def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
-                physics_seeds: int) -> str:
-    payload = json.dumps([hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds],
-                         sort_keys=True, default=str)
+                physics_seeds: int, pool: int = 1) -> str:
+    settings = [hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds]
+    payload = json.dumps(settings + ([pool] if pool != 1 else []), sort_keys=True, default=str)  # pool 1: the parts of earlier versions still resume
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
@@ -124,13 +137,16 @@ def synthesize(
     hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
     config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
     max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1, physics_seeds: int = 2,
-    on_object: Callable[[ObjectResult, bool], None] | None = None,
+    on_object: Callable[[ObjectResult, bool], None] | None = None, pool: int = 1,
 ) -> dict:
     """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
     those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only) under `physics_seeds`
-    seeds, write `<out>/<hand>/<hand>.pt`. Returns a summary."""
+    seeds, write `<out>/<hand>/<hand>.pt`. With `pool` > 1 each object's kept grasps are the most spread in
+    joint space of up to `pool * per_object` that pass (more batches, more diversity). Returns a summary."""
     if physics_seeds < 1:
         raise GmppError(f"physics_seeds must be at least 1, got {physics_seeds}")
+    if pool < 1:
+        raise GmppError(f"pool must be at least 1, got {pool}")
     hand = load_hand(hand_name, assets)
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
@@ -141,7 +157,7 @@ def synthesize(
     folder = Path(out) / hand.name
     parts = folder / "parts"
     parts.mkdir(parents=True, exist_ok=True)
-    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds)
+    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool)
     physics = SimulationFilter(hand.name, protocol, assets, physics_seeds) if protocol is not None else None
     results: dict[str, ObjectResult] = {}
     todo = []
@@ -153,7 +169,7 @@ def synthesize(
                 on_object(cached, True)
         else:
             todo.append(name)
-    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file) for name in todo]
+    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool) for name in todo]
     for result in _map(_synthesize_one, arguments, workers):
         atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
         results[result.object] = result
@@ -165,7 +181,7 @@ def synthesize(
     path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names))
     tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
-        "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "objects": {r.object: len(r.q) for r in ordered},
+        "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "pool": pool, "objects": {r.object: len(r.q) for r in ordered},
         "tried": tried, "passed_geometry": sum(r.passed_geometry for r in ordered), "kept": kept,
         "yield": kept / tried if tried else 0.0, "cpu_seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
         "joint_diversity": float(np.std(q[:, 9:], axis=0, ddof=1).mean()) if kept > 1 else 0.0,
@@ -176,9 +192,9 @@ def _part_path(parts: Path, object_name: str) -> Path:
     return parts / f"{object_name.replace('/', '_')}.npz"
 
 
-def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file) -> ObjectResult:
+def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool) -> ObjectResult:
     torch.set_num_threads(1)
-    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file)
+    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool=pool)
 
 
 def _map(function, arguments: list[tuple], workers: int):

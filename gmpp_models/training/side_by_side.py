@@ -76,12 +76,12 @@ def _train_side_by_side(configs: list[TrainConfig], slots: int, new_callbacks) -
                 running[index] = context.Process(target=_worker, args=(index, configs[index].to_dict(), hooks, events))
                 running[index].start()
                 waiting.remove(index)
+            for index, process in running.items():  # a worker reports its own errors and exits 0; anything else was killed
+                if not process.is_alive() and process.exitcode != 0:
+                    raise GmppError(f"training {configs[index].out} stopped (exit code {process.exitcode}; out of memory?)")
             try:
                 index, kind, payload = events.get(timeout=1.0)
             except queue.Empty:
-                for index, process in running.items():
-                    if not process.is_alive() and process.exitcode != 0:
-                        raise GmppError(f"training {configs[index].out} stopped (exit code {process.exitcode})")
                 continue
             if kind in ("done", "refused", "crashed"):
                 running.pop(index).join()
