@@ -24,7 +24,7 @@ RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,10
 CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
 
-def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int, candidates: int = 1):
+def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int, candidates: int):
     from gmpp_models.generation import IKConfig
     from gmpp_models.generation.generate import GenerationConfig
 
