@@ -1,10 +1,11 @@
 """Several training runs on one CPU: each on one torch thread, side by side in worker processes.
 
-Small models on few cores use threads poorly: one demo training on two threads runs only 1.4-1.5x faster than
-on one thread, so three single-thread runs sharing two cores finish sooner than three two-thread runs in turn
-(benchmarks/bench_train_side_by_side.py). A single-thread run's arithmetic does not depend on what runs
-beside it, so its weights are the same bit for bit however many processes there are: `--workers` changes the
-time, not the result.
+Why: a single-thread run's arithmetic does not depend on the machine's core count or on what runs beside
+it, so its weights are the same bit for bit however many processes there are (`--workers` changes the time,
+not the result; the zoo's demo checkpoints are what `make demo` writes on any core count). It is also faster
+for small models on few cores: the demo's three runs on two cores took 0.89x the time of three two-thread
+runs in turn (benchmarks/bench_train_side_by_side.py, 2 epochs, a quiet machine), and two-thread runs
+suffer more from CPU steal, where every parallel operation waits for its slowest thread.
 
     train_runs(configs, processes=2, new_callbacks=factory)   # factory() -> TrainCallbacks, one per run
 
