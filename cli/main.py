@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import sys
+
 import typer
 
-from cli import assets, dataset, demo, experiment, generate, simulate, synthesize, train, view, zoo
+from cli import assets, common, dataset, demo, experiment, generate, simulate, synthesize, train, view, zoo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -28,7 +30,23 @@ app.add_typer(experiment.app, name="experiment")
 
 
 def main() -> None:
-    app()
+    """Run gmpp. A usage error (a bad option value, an unknown or missing option) prints one `error:` line on stderr
+    and exits with code 2, like the library's own errors, instead of typer's usage box."""
+    try:
+        code = app(prog_name="gmpp", standalone_mode=False)
+    except typer.TyperException as error:
+        if not hasattr(error, "format_message"):  # not a usage error
+            raise
+        if type(error).__name__ == "NoArgsIsHelpError":  # bare `gmpp` or `gmpp zoo`: the help is the message
+            error.show()
+        else:
+            command = f"{error.ctx.command_path}: " if getattr(error, "ctx", None) is not None else ""
+            common.error_console.print(f"[bold red]error:[/] {command}{error.format_message()}", highlight=False, soft_wrap=True)
+        sys.exit(error.exit_code)
+    except typer.Abort:
+        common.error_console.print("aborted")
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":
