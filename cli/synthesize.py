@@ -17,6 +17,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from cli.common import console, error_console, handles_errors, split_names
+from gmpp_data.errors import GmppError
+
+
+def parse_fraction_range(text: str) -> tuple[float, float]:
+    try:
+        low, high = (float(value) for value in text.split(","))
+    except ValueError:
+        raise GmppError(f"--open-fraction must be LOW,HIGH (two numbers), got '{text}'") from None
+    return low, high
 
 
 @handles_errors
@@ -33,6 +42,7 @@ def synthesize(
     iterations: int = typer.Option(400, "--iterations", min=1, help="Annealing steps per batch."),
     max_batches: int = typer.Option(8, "--max-batches", min=1, help="Batches tried per object before giving up."),
     physics_seeds: int = typer.Option(2, "--physics-seeds", min=1, help="Keep a grasp only if it passes the protocol under this many simulator seeds."),
+    open_fraction: str = typer.Option("0.1,0.5", "--open-fraction", help="LOW,HIGH: each joint starts at lower + U(LOW, HIGH) x its range (wider: more diverse grasps)."),
     pool: int = typer.Option(1, "--pool", min=1, help="Keep the per-object grasps most spread in joint space among up to POOL x --per-object that pass (1: the first that pass)."),
     contacts: Optional[Path] = typer.Option(None, "--contacts", help="Contact candidates: GenDexGrasp's contact_<hand>.json (default: automatic)."),
 ):
@@ -41,7 +51,7 @@ def synthesize(
     from gmpp_data.synthesis.pipeline import synthesize as run
 
     objects = split_names(objects)
-    config = SynthesisConfig(restarts=restarts, iterations=iterations, seed=seed)
+    config = SynthesisConfig(restarts=restarts, iterations=iterations, seed=seed, open_fraction=parse_fraction_range(open_fraction))
     columns = (TextColumn("synthesize"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[last]}"))
     with Progress(*columns, console=console) as progress:
         task = progress.add_task("objects", total=len(objects), last="")

@@ -159,6 +159,8 @@ def test_gendexgrasp_contact_candidates(assets):
         (["--hand", "no_such_hand", "--objects", "primitive+can"], "unknown hand 'no_such_hand'"),
         (["--hand", "proc_pinch2", "--objects", "primitive+nothing"], "primitive+nothing"),
         (["--hand", "proc_pinch2", "--objects", "primitive+can", "--protocol", "nope"], "nope"),
+        (["--hand", "proc_pinch2", "--objects", "primitive+can", "--open-fraction", "0.5"], "LOW,HIGH"),
+        (["--hand", "proc_pinch2", "--objects", "primitive+can", "--open-fraction", "0.6,0.2"], "0 <= low <= high <= 1"),
     ],
 )
 def test_cli_bad_input_exits_2(args, message, tmp_path):

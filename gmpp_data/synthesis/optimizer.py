@@ -65,6 +65,8 @@ class SynthesisConfig:
             raise GmppError("synthesis config: need 0 < final_step_size <= step_size < 1 and 0 < final_temperature <= temperature")
         if not 0 <= self.switch_probability <= 1:
             raise GmppError(f"synthesis config: switch_probability {self.switch_probability} not in [0, 1]")
+        if len(self.open_fraction) != 2 or not 0 <= self.open_fraction[0] <= self.open_fraction[1] <= 1:
+            raise GmppError(f"synthesis config: open_fraction {tuple(self.open_fraction)} must be two numbers with 0 <= low <= high <= 1")
 
 
 def _hull_points(mesh: trimesh.Trimesh, directions: np.ndarray, centre: np.ndarray) -> np.ndarray:
