@@ -22,7 +22,7 @@ test: install
 demo: install
 	$(BIN)/gmpp demo --out demo-out --workers $(WORKERS)
 
-# Regenerate the shipped grasps of the embedded default (gmpp_data/embedded_data) from their recipe (about 195 CPU min, about 11 min per hand with 2 workers).
+# Regenerate the shipped grasps of the embedded default (gmpp_data/embedded_data) from their recipe (about 205 CPU min, about 10 min per hand with 2 workers).
 embedded: install
 	$(BIN)/python -m gmpp_data.embedded --rebuild --workers $(WORKERS)
 

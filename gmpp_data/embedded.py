@@ -29,6 +29,8 @@ EMBEDDED_OBJECTS = tuple(f"primitive+{name}" for name in PRIMITIVE_OBJECTS) + ("
 EMBEDDED_DATA = Path(__file__).parent / "embedded_data"
 EMBEDDED_GRASPS = EMBEDDED_DATA / "MultiDex"
 
+WIDE_START_HANDS = ("proc_tri3", "proc_quad4", "pr2_gripper", "proc_seed1", "proc_seed4", "proc_seed6", "proc_seed24")
+
 # The recipe of the shipped grasps: 17 household-scale objects; three named procedural hands of 2, 3 and 4 fingers,
 # six sampled ones of 3 and 4 fingers, and pybullet_data's PR2 gripper and Franka hand (about 17 CPU minutes per
 # hand, about 3 CPU hours in all; proc_penta5 is left to `gmpp synthesize` to keep the rebuild short).
@@ -44,24 +46,35 @@ RECIPE = {
     "seed": 0,
     "restarts": 32,
     "iterations": 400,
+    "open_fraction": [0.1, 0.5],
+    "pool": 1,
     "max_batches": 4,
     "physics_seeds": 1,  # single-seed survivors of these hands re-simulate at 92-98 % (docs/synthesis.md)
+    # Per-hand overrides. The hands whose grasps closed in a narrow range from (0.1, 0.5) starts (under or near the
+    # 0.15 rad diversity bar) start spread over 0-90 % of each joint's range (docs/synthesis.md).
+    "by_hand": {hand: {"open_fraction": [0.0, 0.9]} for hand in WIDE_START_HANDS},
 }
+
+
+def synthesize_recipe_hand(hand: str, out: Path, workers: int = 1, on_object=None) -> dict:
+    """Run the recipe, with the hand's overrides, for one hand; returns synthesize's summary."""
+    from gmpp_data.synthesis import SynthesisConfig
+    from gmpp_data.synthesis.pipeline import synthesize
+
+    recipe = {**RECIPE, **RECIPE["by_hand"].get(hand, {})}
+    config = SynthesisConfig(restarts=recipe["restarts"], iterations=recipe["iterations"], seed=recipe["seed"], open_fraction=tuple(recipe["open_fraction"]))
+    return synthesize(hand, recipe["objects"], recipe["per_object"], out, config=config, protocol=recipe["protocol"], max_batches=recipe["max_batches"],
+                      physics_seeds=recipe["physics_seeds"], workers=workers, pool=recipe["pool"], on_object=on_object)
 
 
 def rebuild_embedded_grasps(out: Path = EMBEDDED_GRASPS, workers: int = 1, on_object=None) -> dict:
     """Regenerate the shipped grasps from RECIPE into `out` (MultiDex layout) and write `recipe.json` beside it."""
     import gmpp_data
-    from gmpp_data.synthesis import SynthesisConfig
-    from gmpp_data.synthesis.pipeline import synthesize
 
     out = Path(out)
-    config = SynthesisConfig(restarts=RECIPE["restarts"], iterations=RECIPE["iterations"], seed=RECIPE["seed"])
     summaries = {}
     for hand in RECIPE["hands"]:
-        summaries[hand] = synthesize(hand, RECIPE["objects"], RECIPE["per_object"], out, config=config, protocol=RECIPE["protocol"],
-                                     max_batches=RECIPE["max_batches"], physics_seeds=RECIPE["physics_seeds"], workers=workers,
-                                     on_object=on_object)
+        summaries[hand] = synthesize_recipe_hand(hand, out, workers, on_object)
         summaries[hand].pop("out")
     record = {"recipe": RECIPE, "gmpp_version": gmpp_data.__version__, "hands": summaries}
     (out.parent / "recipe.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")

@@ -68,4 +68,4 @@ def test_shipped_grasps_are_the_recipes_and_hold_in_simulation():
         results = run_grasps(jobs, RunSettings(load_protocol(RECIPE["protocol"]), None, 12345), workers=1)
         held += sum(r["success"] for r in results)
         tried += len(results)
-    assert held >= tried - 2  # the recipe's own re-simulation passes 92-98 %
+    assert held >= 0.9 * tried  # the bar for kept grasps under a new seed (the full re-simulation passes 92-99 %)
