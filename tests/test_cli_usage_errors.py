@@ -36,4 +36,3 @@ def test_help_and_a_bare_group_still_show_the_help():
     assert run_gmpp("--help").returncode == 0
     bare = run_gmpp("zoo")
     assert bare.returncode == 2 and "Usage: gmpp zoo" in bare.stdout + bare.stderr
-

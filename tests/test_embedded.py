@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from gmpp_data.embedded import EMBEDDED_HANDS, EMBEDDED_OBJECTS, ExportSettings, export_hand, export_object
 from gmpp_data.hands import load_hand
@@ -62,6 +63,7 @@ def test_shipped_grasps_are_the_recipes_and_hold_in_simulation():
         assert counts == record["hands"][hand_name]["objects"] and set(grasps.hand_names) == {hand_name}
         q = np.stack(grasps.q)
         assert max(counts.values()) <= RECIPE["per_object"] and sum(counts.values()) == len(q)
+        assert np.std(q[:, 9:], axis=0, ddof=1).mean() == pytest.approx(record["hands"][hand_name]["joint_diversity"], rel=1e-9)
         assert np.all(q[:, 9:] >= hand.joint_limits[:, 0] - 1e-5) and np.all(q[:, 9:] <= hand.joint_limits[:, 1] + 1e-5)
         sample = np.random.default_rng(0).choice(len(q), size=4, replace=False)
         jobs = [GraspJob(int(i), hand_name, grasps.object_names[i], tuple(map(float, q[i]))) for i in sample]
