@@ -15,6 +15,11 @@ console = Console(width=None if sys.stdout.isatty() else 160)
 error_console = Console(stderr=True)
 
 
+def print_error(message: str) -> None:
+    """The one-line `error: <message>` every failure prints on stderr."""
+    error_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+
+
 def handles_errors(command):
     """Print a GmppError as `error: <message>` on stderr and exit with code 2, without a traceback."""
 
@@ -23,7 +28,7 @@ def handles_errors(command):
         try:
             return command(*args, **kwargs)
         except GmppError as error:
-            error_console.print(f"[bold red]error:[/] {error}", highlight=False, soft_wrap=True)
+            print_error(str(error))
             raise typer.Exit(2) from None
         except KeyboardInterrupt:
             error_console.print("interrupted")

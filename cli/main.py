@@ -41,7 +41,7 @@ def main() -> None:
             error.show()
         else:
             command = f"{error.ctx.command_path}: " if getattr(error, "ctx", None) is not None else ""
-            common.error_console.print(f"[bold red]error:[/] {command}{error.format_message()}", highlight=False, soft_wrap=True)
+            common.print_error(f"{command}{error.format_message()}")
         sys.exit(error.exit_code)
     except typer.Abort:
         common.error_console.print("aborted")
