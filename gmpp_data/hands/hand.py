@@ -9,7 +9,9 @@ the kinematics, pybullet and yourdfpy all read, so they agree on every frame.
 from __future__ import annotations
 
 import copy
+import hashlib
 import math
+import re
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -174,6 +176,15 @@ class Hand:
         transforms = self.link_transforms(np.atleast_2d(q))[:, self.keypoint_link_index]  # (B, N, 4, 4)
         local = np.array([k.xyz for k in self.keypoints], dtype=np.float64)
         return np.einsum("bnij,nj->bni", transforms[..., :3, :3], local) + transforms[..., :3, 3]
+
+    @cached_property
+    def content_sha256(self) -> str:
+        """sha256 of the normalised URDF with every mesh path replaced by the sha256 of that mesh file: the same
+        hand gives the same hash wherever its files lie (cache and resume keys that survive a moved assets folder)."""
+        from gmpp_data.paths import sha256_file
+
+        text = re.sub(r'filename="([^"]+)"', lambda m: f'filename="sha256:{sha256_file(Path(m.group(1)))}"', self.urdf_text)
+        return hashlib.sha256(text.encode()).hexdigest()
 
     # ------------------------------------------------------------------ geometry
     @cached_property

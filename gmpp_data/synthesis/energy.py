@@ -45,8 +45,11 @@ class HandGeometry:
 
     surface_local / surface_link : (P,) hand surface points for penetration
     candidate_local / candidate_link : (K,) contact candidates
-    self_local / self_link : (M,) points for self-penetration; `self_pairs` two (pairs,) index tensors: the
-        point pairs on links that share no joint
+    self_local / self_link : (M,) points for self-penetration; `self_pairs` (M, M) bool, True where point i < j
+        and their links share no joint
+    surface_select, self_select : (P, L) and (M, L) float one-hot rows of each point's link: the per-point link
+        frames are one matrix product (its gradient another), where indexing frames per point and its
+        scatter-add gradient cost half of an optimisation step
     """
 
     kinematics: HandKinematics
@@ -58,7 +61,9 @@ class HandGeometry:
     candidate_link: torch.Tensor
     self_local: torch.Tensor
     self_link: torch.Tensor
-    self_pairs: tuple[torch.Tensor, torch.Tensor]
+    self_pairs: torch.Tensor
+    surface_select: torch.Tensor
+    self_select: torch.Tensor
     approach: np.ndarray  # (3,) hand-frame direction from the palm toward the grasp centre
     palm_to_centre: float  # m
     palm_point: np.ndarray  # (3,) hand frame at rest
@@ -97,7 +102,7 @@ def hand_geometry(hand: Hand, surface_points: int = 1000, self_points: int = 128
         if joint is not None:
             a, b = hand.link_index(link), hand.link_index(joint.parent)
             adjacent[a, b] = adjacent[b, a] = True
-    first, second = np.nonzero(np.triu(~adjacent[self_link][:, self_link], 1))
+    pairs = np.triu(~adjacent[self_link][:, self_link], 1)
     limits = hand.joint_limits
     t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     return HandGeometry(
@@ -105,7 +110,7 @@ def hand_geometry(hand: Hand, surface_points: int = 1000, self_points: int = 128
         surface_local=t(_local(hand, points[surface], links[surface], cloud.rest_q)), surface_link=torch.as_tensor(links[surface]),
         candidate_local=t(_local(hand, candidate_points, candidate_links, cloud.rest_q)), candidate_link=torch.as_tensor(candidate_links),
         self_local=t(_local(hand, points[own], self_link, cloud.rest_q)), self_link=torch.as_tensor(self_link),
-        self_pairs=(torch.as_tensor(first), torch.as_tensor(second)),
+        self_pairs=torch.as_tensor(pairs), surface_select=t(np.eye(len(hand.link_names))[links[surface]]), self_select=t(np.eye(len(hand.link_names))[self_link]),
         approach=approach / np.linalg.norm(approach), palm_to_centre=float(np.linalg.norm(centre - palm)), palm_point=palm,
     )
 
@@ -146,24 +151,28 @@ def grasp_energy(geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contac
     dict of (B,) tensors: "total" and each term.
     """
     frames = geometry.kinematics.link_transforms(q)  # (B, L, 4, 4)
+    batch, links = frames.shape[:2]
+    rows = frames[:, :, :3, :].reshape(batch, links, 12)
 
-    def pose(local, link):
-        t = frames[:, link]
-        return (t[..., :3, :3] @ local[..., None]).squeeze(-1) + t[..., :3, 3]
+    def pose(local, select):
+        t = (select @ rows).reshape(batch, -1, 3, 4)  # (B, P, 3, 4): each point's link frame
+        return (t[..., :3] * local[:, None, :]).sum(-1) + t[..., 3]
 
-    batch = q.shape[0]
     contact_frames = frames[torch.arange(batch)[:, None], geometry.candidate_link[contacts]]  # (B, n, 4, 4)
     contact_points = (contact_frames[..., :3, :3] @ geometry.candidate_local[contacts][..., None]).squeeze(-1) + contact_frames[..., :3, 3]
     distance = sdf(contact_points)  # (B, n)
     e_dis = distance.abs().sum(-1)
     e_fc = force_closure(contact_points, -sdf.normals(contact_points), centre)  # inward normals: how contacts push
-    surface = pose(geometry.surface_local, geometry.surface_link)  # (B, P, 3)
+    surface = pose(geometry.surface_local, geometry.surface_select)  # (B, P, 3)
     depth = torch.relu(-sdf(surface))
     e_pen = depth.sum(-1)
-    own = pose(geometry.self_local, geometry.self_link)  # (B, M, 3)
-    first, second = geometry.self_pairs
-    gaps = torch.linalg.vector_norm(own[:, first] - own[:, second], dim=-1)  # (B, pairs)
-    e_spen = torch.relu(weights.self_margin - gaps).sum(-1)
+    own = pose(geometry.self_local, geometry.self_select)  # (B, M, 3)
+    with torch.no_grad():  # only pairs closer than the margin have energy (and gradient): find them first, with
+        # the fast matrix-product distance and 1 mm of slack for its rounding, then measure those pairs exactly
+        close = (torch.cdist(own, own) < weights.self_margin + 1e-3) & geometry.self_pairs
+    grasp, first, second = close.nonzero(as_tuple=True)
+    gaps = torch.linalg.vector_norm(own[grasp, first] - own[grasp, second], dim=-1)
+    e_spen = torch.zeros(batch, dtype=own.dtype).index_add(0, grasp, torch.relu(weights.self_margin - gaps))
     joints = q[:, 9:]
     e_joints = (torch.relu(joints - geometry.upper) + torch.relu(geometry.lower - joints)).sum(-1)
     total = weights.fc * e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joints * e_joints

@@ -83,10 +83,12 @@ class SimulationFilter:
 def synthesize_object(
     hand, object_name: str, assets: Path | None, per_object: int, config: SynthesisConfig, rule: KeepRule,
     physics: PhysicsFilter | None = None, max_batches: int = 8, contacts_file: Path | None = None, on_batch=None,
-    pool: int = 1,
+    pool: int = 1, give_up: int | None = None,
 ) -> ObjectResult:
     """Anneal batches for one object until `pool * per_object` grasps pass (or `max_batches` are spent), and
-    keep `per_object` of them: the first ones (pool 1), or the most spread in joint space (`diverse_subset`)."""
+    keep `per_object` of them: the first ones (pool 1), or the most spread in joint space (`diverse_subset`).
+    With `give_up` = k, an object that has kept nothing after k batches is abandoned (a hand that cannot hold it
+    would spend every remaining batch for nothing)."""
     start = time.process_time()
     asset = load_object(object_name, assets)
     sdf = object_sdf(asset)
@@ -106,6 +108,8 @@ def synthesize_object(
         if on_batch:
             on_batch(object_name, batch, sum(len(k) for k in kept))
         if sum(len(k) for k in kept) >= pool * per_object:
+            break
+        if give_up is not None and batch + 1 >= give_up and not any(len(k) for k in kept):
             break
     q = np.concatenate(kept) if kept else np.zeros((0, hand.q_dim))
     q = q[:per_object] if pool == 1 else diverse_subset(q, per_object)
@@ -127,9 +131,11 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
 
 
 def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
-                physics_seeds: int, pool: int = 1) -> str:
-    settings = [hand.name, hand.urdf_text, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds]
-    payload = json.dumps(settings + ([pool] if pool != 1 else []), sort_keys=True, default=str)  # pool 1: the parts of earlier versions still resume
+                physics_seeds: int, pool: int = 1, give_up: int | None = None) -> str:
+    settings = [hand.name, hand.content_sha256, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds]
+    # settings added later enter only when set, so the parts of earlier versions still resume
+    extra = ([pool] if pool != 1 else []) + ([{"give_up": give_up}] if give_up is not None else [])
+    payload = json.dumps(settings + extra, sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()
 
 
@@ -137,16 +143,19 @@ def synthesize(
     hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
     config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
     max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1, physics_seeds: int = 2,
-    on_object: Callable[[ObjectResult, bool], None] | None = None, pool: int = 1,
+    on_object: Callable[[ObjectResult, bool], None] | None = None, pool: int = 1, give_up: int | None = None,
 ) -> dict:
     """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
     those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only) under `physics_seeds`
     seeds, write `<out>/<hand>/<hand>.pt`. With `pool` > 1 each object's kept grasps are the most spread in
-    joint space of up to `pool * per_object` that pass (more batches, more diversity). Returns a summary."""
+    joint space of up to `pool * per_object` that pass (more batches, more diversity). `give_up`: see
+    `synthesize_object`. Returns a summary."""
     if physics_seeds < 1:
         raise GmppError(f"physics_seeds must be at least 1, got {physics_seeds}")
     if pool < 1:
         raise GmppError(f"pool must be at least 1, got {pool}")
+    if give_up is not None and give_up < 1:
+        raise GmppError(f"give_up must be at least 1 batch, got {give_up}")
     hand = load_hand(hand_name, assets)
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
@@ -157,7 +166,7 @@ def synthesize(
     folder = Path(out) / hand.name
     parts = folder / "parts"
     parts.mkdir(parents=True, exist_ok=True)
-    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool)
+    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool, give_up)
     physics = SimulationFilter(hand.name, protocol, assets, physics_seeds) if protocol is not None else None
     results: dict[str, ObjectResult] = {}
     todo = []
@@ -169,7 +178,7 @@ def synthesize(
                 on_object(cached, True)
         else:
             todo.append(name)
-    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool) for name in todo]
+    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) for name in todo]
     for result in _map(_synthesize_one, arguments, workers):
         atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
         results[result.object] = result
@@ -192,9 +201,10 @@ def _part_path(parts: Path, object_name: str) -> Path:
     return parts / f"{object_name.replace('/', '_')}.npz"
 
 
-def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool) -> ObjectResult:
+def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) -> ObjectResult:
     torch.set_num_threads(1)
-    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool=pool)
+    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file,
+                             pool=pool, give_up=give_up)
 
 
 def _map(function, arguments: list[tuple], workers: int):
