@@ -132,11 +132,20 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
 
 def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
                 physics_seeds: int, pool: int = 1, give_up: int | None = None) -> str:
-    settings = [hand.name, hand.content_sha256, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds]
+    settings = [hand.name, hand.content_sha256, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds, _start_geometry(hand, config)]
     # settings added later enter only when set, so the parts of earlier versions still resume
     extra = ([pool] if pool != 1 else []) + ([{"give_up": give_up}] if give_up is not None else [])
     payload = json.dumps(settings + extra, sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def _start_geometry(hand, config: SynthesisConfig) -> list:
+    """What the hand's configuration feeds into synthesis, rounded: the links left out of the cloud, the rest pose,
+    and the approach (palm keypoint -> mean of the others) that places the starting poses. A changed keypoint
+    scheme that moves the approach recomputes; one that only reorders the keypoints does not."""
+    geometry = hand_geometry(hand, seed=config.seed)
+    approach = [round(float(v), 6) for v in (*geometry.approach, *geometry.palm_point, geometry.palm_to_centre)]
+    return [sorted(hand.config.exclude_links), hand.config.rest_pose, approach]
 
 
 def synthesize(

@@ -10,6 +10,6 @@ keypoints:
   - {name: thumb_tip, link: link_15.0_tip, xyz: [-0.00001, 0.00010, -0.01100]}
   - {name: index_tip, link: link_3.0_tip, xyz: [-0.00001, 0.00010, -0.01100]}
   - {name: palm, link: base_link, xyz: [0.01130, -0.01492, 0.00000]}
-  - {name: middle_tip, link: link_7.0_tip, xyz: [-0.00001, 0.00010, -0.01100]}
+  - {name: thumb_middle, link: link_15.0, xyz: [0.00980, -0.00942, 0.03130]}
+  - {name: index_middle, link: link_3.0, xyz: [0.00980, 0.01345, 0.01570]}
   - {name: ring_tip, link: link_11.0_tip, xyz: [-0.00001, 0.00010, -0.01100]}
-  - {name: thumb_middle, link: link_14.0, xyz: [0.00841, -0.01145, 0.04977]}

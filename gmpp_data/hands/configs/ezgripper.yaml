@@ -4,7 +4,7 @@ rest_pose: mid
 # most of the cloud. DRO-Grasp drops it too.
 exclude_links: [base_link]
 notes: MultiDex EZGripper (dual Gen2), root link world, 4 DoF (the second finger's mimic joints kept independent).
-# Two fingers: finger 1 plays the thumb. Six keypoints on five links: the palm carries two.
+# Two fingers: finger 1 plays the thumb; with no third finger, slot 5 is a second palm point (docs/hands.md).
 keypoints:
   - {name: thumb_tip, link: left_ezgripper_finger_L2_1, xyz: [0.05562, 0.00049, 0.00864]}
   - {name: index_tip, link: left_ezgripper_finger_L2_2, xyz: [0.05562, 0.00049, 0.00864]}

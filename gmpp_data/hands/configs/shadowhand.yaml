@@ -11,6 +11,6 @@ keypoints:
   - {name: thumb_tip, link: thdistal, xyz: [0.000475, 0.001784, 0.034389]}
   - {name: index_tip, link: ffdistal, xyz: [0.000535, -0.000492, 0.031859]}
   - {name: palm, link: palm, xyz: [0.017001, -0.011003, 0.08919]}
-  - {name: middle_tip, link: mfdistal, xyz: [-0.000197, -0.000278, 0.029426]}
-  - {name: ring_tip, link: rfdistal, xyz: [0.000535, -0.000492, 0.031859]}
+  - {name: thumb_middle, link: thmiddle, xyz: [-0.00878, -0.00700, 0.03200]}
+  - {name: index_middle, link: ffmiddle, xyz: [-0.00476, -0.00540, 0.02910]}
   - {name: little_tip, link: lfdistal, xyz: [-0.000197, -0.000278, 0.029426]}
