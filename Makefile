@@ -5,26 +5,30 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 WORKERS ?= 2
 
-.PHONY: install test demo embedded clean
+.PHONY: install test demo embedded realhand clean
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev,cluster]'
 	@$(BIN)/python -c "import open3d" 2>/dev/null || echo "warning: open3d cannot be imported; install the system package libusb-1.0-0"
 	touch $@
 
 install: $(VENV)/.installed
 
 test: install
-	$(BIN)/python -m pytest -n $(WORKERS) -q
+	$(BIN)/python -m pytest -n $(WORKERS) --dist loadgroup -q
 
 demo: install
 	$(BIN)/gmpp demo --out demo-out --workers $(WORKERS)
 
 # Regenerate the shipped grasps of the embedded default (gmpp_data/embedded_data) from their recipe (about 205 CPU min, about 10 min per hand with 2 workers).
 embedded: install
-	$(BIN)/python -m gmpp_data.embedded --rebuild --workers $(WORKERS)
+	$(BIN)/gmpp rebuild embedded --workers $(WORKERS)
+
+# Regenerate gmpp's own real-hand MultiDex (gmpp_data/realhand_data) from its recipe; needs the GenDexGrasp data folder.
+realhand: install
+	$(BIN)/gmpp rebuild realhand --assets $(GMPP_ASSETS) --workers $(WORKERS)
 
 clean:
 	rm -rf $(VENV) demo-out .pytest_cache

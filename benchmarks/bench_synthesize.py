@@ -1,81 +1,126 @@
-"""Grasp synthesis throughput: grasps that pass the geometric keep rule per CPU-minute, per hand, for gmpp's
-batched annealing (all restarts of an object optimised together) against the same optimiser run one restart
-at a time (the per-grasp loop DFC-style scripts use), in this process, with the same seeds' worth of work.
+"""Grasp synthesis throughput on the real hands: grasps kept after the physics filter per CPU-minute, for the
+synthesis path of the previous release (per-point indexed link frames and every self-pair measured in the
+energy; every push window simulated) against today's (one-hot frame products, only self-pairs within the
+margin measured; the filter stops a per-window test at its first failed window), in this process, with the same
+seeds. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
+so the two annealings drift apart and the kept counts differ a little: the ratio is of kept grasps per CPU-minute.
 
-    python benchmarks/bench_synthesize.py                          # procedural hand; + EZGripper, Shadow with GMPP_ASSETS
-    python benchmarks/bench_synthesize.py --restarts 32 --iterations 200 --loop-restarts 4
+    GMPP_ASSETS=../shared/assets/gendexgrasp/data python benchmarks/bench_synthesize.py
+    python benchmarks/bench_synthesize.py --hands ezgripper,shadowhand --repeats 3 --batches 2
 
-CPU time is this process's (time.process_time); the physics filter is left out (its cost is
-`bench_simulate.py`'s), so these are grasps per CPU-minute before simulation; `gmpp synthesize`'s summary reports
-the kept-after-physics figure of a real run.
+Each repeat is one object's synthesis (`synthesize_object`, `--batches` batches of 32 restarts, the physics filter
+with two seeds), with a different seed per repeat; the first repeat of each path is preceded by a warm-up (the
+object's SDF and collision files built). Writes docs/benchmarks/synthesize.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
+import sys
 import time
-from dataclasses import replace
+from contextlib import contextmanager
+from pathlib import Path
 
-import numpy as np
 import torch
 
-from gmpp_data.hands import load_hand
-from gmpp_data.objects import load_object
-from gmpp_data.objects.sdf import object_sdf
-from gmpp_data.synthesis import SynthesisConfig
-from gmpp_data.synthesis.energy import hand_geometry
-from gmpp_data.synthesis.optimizer import optimise
-from gmpp_data.synthesis.pipeline import KeepRule
+sys.path.insert(0, str(Path(__file__).parent))
+from report import write_report  # noqa: E402
+
+from gmpp_data.hands import load_hand  # noqa: E402
+from gmpp_data.synthesis import SynthesisConfig, optimizer  # noqa: E402
+from gmpp_data.synthesis import energy as today  # noqa: E402
+from gmpp_data.synthesis.pipeline import KeepRule, SimulationFilter, synthesize_object  # noqa: E402
 
 
-def kept_mask(energies: dict, rule: KeepRule) -> np.ndarray:
-    return ((energies["contact_distance"] <= rule.contact_distance) & (energies["depth"] <= rule.penetration)
-            & (energies["spen"] <= rule.self_penetration) & (energies["joints"] <= 1e-6))
+def previous_grasp_energy(geometry, sdf, q, contacts, weights, centre):
+    """The previous release's grasp_energy, verbatim but for the self-pair list it builds from `self_pairs`."""
+    frames = geometry.kinematics.link_transforms(q)
+
+    def pose(local, link):
+        t = frames[:, link]
+        return (t[..., :3, :3] @ local[..., None]).squeeze(-1) + t[..., :3, 3]
+
+    batch = q.shape[0]
+    contact_frames = frames[torch.arange(batch)[:, None], geometry.candidate_link[contacts]]
+    contact_points = (contact_frames[..., :3, :3] @ geometry.candidate_local[contacts][..., None]).squeeze(-1) + contact_frames[..., :3, 3]
+    distance = sdf(contact_points)
+    e_dis = distance.abs().sum(-1)
+    e_fc = today.force_closure(contact_points, -sdf.normals(contact_points), centre)
+    surface = pose(geometry.surface_local, geometry.surface_link)
+    depth = torch.relu(-sdf(surface))
+    e_pen = depth.sum(-1)
+    own = pose(geometry.self_local, geometry.self_link)
+    first, second = geometry.self_pairs.nonzero(as_tuple=True)
+    gaps = torch.linalg.vector_norm(own[:, first] - own[:, second], dim=-1)
+    e_spen = torch.relu(weights.self_margin - gaps).sum(-1)
+    joints = q[:, 9:]
+    e_joints = (torch.relu(joints - geometry.upper) + torch.relu(geometry.lower - joints)).sum(-1)
+    total = weights.fc * e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joints * e_joints
+    return {"total": total, "fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joints": e_joints,
+            "contact_distance": distance.abs().amax(-1), "depth": depth.amax(-1)}
 
 
-def run(geometry, sdf, mesh, config: SynthesisConfig, batches: list[int]) -> tuple[int, int, float]:
-    """(kept, tried, CPU seconds) over optimise() calls with the given seeds."""
-    rule, kept, tried = KeepRule(), 0, 0
+@contextmanager
+def previous_release():
+    """Run the previous release's energy and a full simulation of every push window."""
+    from gmpp_data.simulation import runner
+
+    saved_energy, saved_simulate = optimizer.grasp_energy, runner.simulate_grasp
+    optimizer.grasp_energy = previous_grasp_energy
+    runner.simulate_grasp = lambda *args, stop_on_failure=False, **kwargs: saved_simulate(*args, **kwargs)
+    try:
+        yield
+    finally:
+        optimizer.grasp_energy, runner.simulate_grasp = saved_energy, saved_simulate
+
+
+def one_object(hand, object_name, assets, batches: int, seed: int) -> tuple[int, float]:
+    """(kept, CPU seconds) of one object's synthesis with a fixed amount of work."""
+    physics = SimulationFilter(hand.name, "gendexgrasp", assets, 2)
     start = time.process_time()
-    for seed in batches:
-        result = optimise(geometry, sdf, mesh, config, seed=seed)
-        kept += int(kept_mask(result.energies, rule).sum())
-        tried += len(result.q)
-    return kept, tried, time.process_time() - start
+    result = synthesize_object(hand, object_name, assets, 10_000, SynthesisConfig(seed=seed), KeepRule(), physics, max_batches=batches)
+    return len(result.q), time.process_time() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--restarts", type=int, default=32, help="restarts per batched call")
-    parser.add_argument("--batches", type=int, default=2, help="batched calls per hand")
-    parser.add_argument("--loop-restarts", type=int, default=4, help="single-restart calls of the baseline (it is slow)")
-    parser.add_argument("--iterations", type=int, default=400)
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (CPU minutes are summed over threads)")
+    parser.add_argument("--hands", default="ezgripper,barrett,shadowhand")
+    parser.add_argument("--object", default="ycb+tomato_soup_can")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--batches", type=int, default=2, help="batches of 32 restarts per repeat")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    torch.set_num_threads(1)
     assets = os.environ.get("GMPP_ASSETS")
-    cases = [("proc_tri3", "primitive+can", None)]
-    if assets:
-        cases += [("ezgripper", "contactdb+apple", assets), ("shadowhand", "contactdb+apple", assets)]
-    print(f"torch {args.threads} thread(s); {args.iterations} iterations; batched: {args.batches} x {args.restarts} restarts; "
-          f"loop: {args.loop_restarts} x 1 restart")
-    print(f"{'hand':<12} {'object':<18} {'mode':<8} {'tried':>6} {'kept':>5} {'CPU s':>8} {'CPU s/try':>10} {'kept/CPU-min':>13} {'speed-up/try':>13}")
-    for hand_name, object_name, folder in cases:
-        hand = load_hand(hand_name, folder)
-        asset = load_object(object_name, folder)
-        sdf = object_sdf(asset)
-        base = SynthesisConfig(restarts=args.restarts, iterations=args.iterations)
-        geometry = hand_geometry(hand, seed=base.seed)
-        rows = {
-            "batched": run(geometry, sdf, asset.mesh, base, list(range(args.batches))),
-            "loop": run(geometry, sdf, asset.mesh, replace(base, restarts=1), list(range(100, 100 + args.loop_restarts))),
-        }
-        per_try = {mode: seconds / tried for mode, (kept, tried, seconds) in rows.items()}
-        for mode, (kept, tried, seconds) in rows.items():
-            rate = 60 * kept / seconds if seconds else float("nan")
-            print(f"{hand_name:<12} {object_name:<18} {mode:<8} {tried:>6} {kept:>5} {seconds:>8.1f} {per_try[mode]:>10.3f} {rate:>13.1f} "
-                  f"{per_try['loop'] / per_try[mode]:>12.1f}x")
+    if not assets:
+        sys.exit("set GMPP_ASSETS to a GenDexGrasp data folder: this benchmark runs on the real hands")
+    assets = Path(assets).resolve()
+    rows = []
+    for name in args.hands.split(","):
+        hand = load_hand(name, assets)
+        one_object(hand, args.object, assets, 1, 999)  # warm-up: SDF grid, collision files, imports
+        measured = {}
+        for label, context in (("previous", previous_release), ("today", None)):
+            rates, kept_total = [], 0
+            for repeat in range(args.repeats):
+                if context is None:
+                    kept, seconds = one_object(hand, args.object, assets, args.batches, repeat)
+                else:
+                    with context():
+                        kept, seconds = one_object(hand, args.object, assets, args.batches, repeat)
+                rates.append(60 * kept / seconds)
+                kept_total += kept
+            measured[label] = (rates, kept_total)
+        (before, kept_before), (after, kept_after) = measured["previous"], measured["today"]
+        ratio = statistics.median(after) / statistics.median(before) if statistics.median(before) else float("nan")
+        rows.append([name, args.object, f"{kept_before}", f"{statistics.median(before):.2f} ({min(before):.2f}-{max(before):.2f})",
+                     f"{kept_after}", f"{statistics.median(after):.2f} ({min(after):.2f}-{max(after):.2f})", f"{ratio:.2f}x"])
+        print(" | ".join(rows[-1]), flush=True)
+    header = ["hand", "object", "kept, previous", "kept / CPU-min, previous: median (min-max)", "kept, today",
+              "kept / CPU-min, today: median (min-max)", "ratio of medians"]
+    write_report("synthesize", f"{args.repeats} repeats of {args.batches} x 32 restarts per path, physics filter gendexgrasp x 2 seeds",
+                 header, rows)
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import sys
 
 import typer
 
-from cli import assets, common, dataset, demo, experiment, generate, simulate, synthesize, train, view, zoo
+from cli import assets, common, dataset, demo, experiment, generate, rebuild, simulate, synthesize, train, view, zoo
 
 app = typer.Typer(
     help="gmpp: multi-embodiment dexterous grasping with GeoMatch++ (data, models, pybullet evaluation).",
@@ -21,6 +21,7 @@ app.command("info")(dataset.info)
 app.command("validate")(dataset.validate)
 app.command("simulate")(simulate.simulate)
 app.command("synthesize")(synthesize.synthesize)
+app.command("rebuild")(rebuild.rebuild)
 app.command("train")(train.train)
 app.add_typer(zoo.app, name="zoo")
 app.command("generate")(generate.generate)

@@ -5,7 +5,7 @@ synthesize`) or comes with a registry package (pybullet_data's PR2 gripper, Fran
 live in `gmpp_data/embedded_data/MultiDex/<hand>/<hand>.pt` with `recipe.json`; `make embedded` (this module's
 `rebuild_embedded_grasps`) regenerates them from the recipe below, byte for byte for the same gmpp version.
 
-    python -m gmpp_data.embedded --rebuild --workers 2
+    gmpp rebuild embedded --workers 2
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from gmpp_data.errors import GmppError
 from gmpp_data.hands import load_hand, rest_pose_cloud
 from gmpp_data.morphology import morphology_graph
 from gmpp_data.objects import PRIMITIVE_OBJECTS, convex_decomposition, load_object, mesh_statistics, object_point_cloud, write_decomposed_urdf
@@ -67,13 +68,18 @@ def synthesize_recipe_hand(hand: str, out: Path, workers: int = 1, on_object=Non
                       physics_seeds=recipe["physics_seeds"], workers=workers, pool=recipe["pool"], on_object=on_object)
 
 
-def rebuild_embedded_grasps(out: Path = EMBEDDED_GRASPS, workers: int = 1, on_object=None) -> dict:
-    """Regenerate the shipped grasps from RECIPE into `out` (MultiDex layout) and write `recipe.json` beside it."""
+def rebuild_embedded_grasps(out: Path = EMBEDDED_GRASPS, workers: int = 1, on_object=None, hands: list[str] | None = None) -> dict:
+    """Regenerate the shipped grasps from RECIPE (or only `hands` of it) into `out` (MultiDex layout) and write
+    `recipe.json` beside it (hands not rebuilt keep their earlier summary)."""
     import gmpp_data
 
     out = Path(out)
-    summaries = {}
-    for hand in RECIPE["hands"]:
+    unknown = sorted(set(hands or ()) - set(RECIPE["hands"]))
+    if unknown:
+        raise GmppError(f"'{unknown[0]}' is not a hand of the embedded recipe ({', '.join(RECIPE['hands'])})")
+    record_path = out.parent / "recipe.json"
+    summaries = json.loads(record_path.read_text())["hands"] if record_path.is_file() else {}
+    for hand in hands or RECIPE["hands"]:
         summaries[hand] = synthesize_recipe_hand(hand, out, workers, on_object)
         summaries[hand].pop("out")
     record = {"recipe": RECIPE, "gmpp_version": gmpp_data.__version__, "hands": summaries}
@@ -152,23 +158,3 @@ def export_embedded_assets(out_dir: Path, settings: ExportSettings = ExportSetti
     summary = {"settings": settings.__dict__, "hands": hands, "objects": objects}
     (out_dir / "assets.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
-
-
-def main() -> None:
-    import argparse
-
-    parser = argparse.ArgumentParser(description="Regenerate the embedded default grasps (gmpp_data/embedded_data).")
-    parser.add_argument("--rebuild", action="store_true", help="run the recipe")
-    parser.add_argument("--out", type=Path, default=EMBEDDED_GRASPS)
-    parser.add_argument("--workers", type=int, default=1)
-    args = parser.parse_args()
-    if not args.rebuild:
-        parser.print_help()
-        return
-    record = rebuild_embedded_grasps(args.out, args.workers, on_object=lambda r, cached: print(f"{r.object}: {len(r.q)} kept of {r.tried}{' (cached)' if cached else ''}", flush=True))
-    for hand, summary in record["hands"].items():
-        print(f"{hand}: {summary['kept']} kept, yield {100 * summary['yield']:.1f} %, {summary['cpu_seconds'] / 60:.1f} CPU min")
-
-
-if __name__ == "__main__":
-    main()

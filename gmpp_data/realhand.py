@@ -14,6 +14,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from gmpp_data.errors import GmppError
 
 REALHAND_DATA = Path(__file__).parent / "realhand_data"
@@ -45,7 +47,7 @@ RECIPE = {
     "physics_seeds": 2,  # single-seed survivors of Robotiq-3F re-simulated at 87.5 %, two-seed ones at 95 %
     "seed": 0,
     "restarts": 32,
-    "iterations": 400,
+    "iterations": 200,  # as many geometric passes per try as 400 on EZGripper and Shadow, in half the time (docs/synthesis.md)
     "open_fraction": [0.1, 0.5],  # the library default: 0-90 % starts drop Robotiq and Shadow under 90 % re-simulation
     "pool": 1,
     "max_batches": 8,
@@ -75,19 +77,129 @@ def synthesize_realhand(hand: str, assets: Path, out: Path = REALHAND_GRASPS, wo
                       physics_seeds=r["physics_seeds"], workers=workers, pool=r["pool"], give_up=r["give_up"], on_object=on_object)
 
 
-def rebuild_realhand(assets: Path, out: Path = REALHAND_GRASPS, workers: int = 1, hands: list[str] | None = None, on_object=None) -> dict:
-    """Synthesize every hand of the recipe (or `hands`) and write `recipe.json` beside `out` with the summaries
-    of every hand done so far (a hand not rebuilt keeps its earlier summary)."""
+def rebuild_realhand(assets: Path, out: Path = REALHAND_GRASPS, workers: int = 1, hands: list[str] | None = None, on_object=None,
+                     resimulate_per_pair: int = 3, on_result=None) -> dict:
+    """Synthesize every hand of the recipe (or `hands`), re-simulate a sample of each (`resimulate`), and write
+    `recipe.json` and the card (CARD.md) beside `out` with every hand done so far (a hand not rebuilt keeps
+    its earlier summary)."""
     import gmpp_data
 
     assets, out = Path(assets), Path(out)
     record_path = out.parent / "recipe.json"
     record = json.loads(record_path.read_text()) if record_path.is_file() else {"hands": {}}
-    _, missing = available_objects(assets)
+    present, missing = available_objects(assets)
     for hand in hands or RECIPE["hands"]:
-        summary = synthesize_realhand(hand, assets, out, workers, on_object)
+        per_object: dict[str, tuple[int, int]] = {}
+
+        def count(result, cached):
+            per_object[result.object] = (result.tried, result.passed_geometry)
+            if on_object:
+                on_object(result, cached)
+
+        summary = synthesize_realhand(hand, assets, out, workers, count)
         summary.pop("out")
+        summary["tried_by_object"] = {name: per_object[name][0] for name in summary["objects"]}
+        summary["passed_by_object"] = {name: per_object[name][1] for name in summary["objects"]}
+        if resimulate_per_pair:
+            summary["resimulation"] = resimulate(hand, assets, out, resimulate_per_pair, workers=workers, on_result=on_result)
         record["hands"][hand] = summary
-        record.update({"recipe": RECIPE, "gmpp_version": gmpp_data.__version__, "missing_objects": missing})
+        record.update({"recipe": RECIPE, "gmpp_version": gmpp_data.__version__, "objects": present, "missing_objects": missing})
         record_path.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+        write_card(record, out.parent / "CARD.md")
     return record
+
+
+LICENCE_NOTE = (
+    "The grasps are gmpp's own (synthesised by `gmpp synthesize`, poses only, no meshes). They are derived from "
+    "GenDexGrasp's hand descriptions (EZGripper, Barrett, Robotiq-3F, Allegro and Shadow URDFs, as released in "
+    "GenDexGrasp's data folder by their makers) and the ContactDB and YCB object meshes, whose licences belong to "
+    "their authors: using the grasps means obtaining those files yourself (GenDexGrasp's `data/` folder) and "
+    "following their terms. gmpp's own code and these pose files are under gmpp's licence (Apache-2.0)."
+)
+
+
+def sample_rows(objects: list[str], per_pair: int, seed: int) -> list[int]:
+    """A seeded sample of up to `per_pair` record indices per object, in file order."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for name in dict.fromkeys(objects):
+        candidates = [i for i, o in enumerate(objects) if o == name]
+        rows += sorted(rng.choice(candidates, size=min(per_pair, len(candidates)), replace=False).tolist())
+    return sorted(rows)
+
+
+def resimulate(hand: str, assets: Path, out: Path = REALHAND_GRASPS, per_pair: int = 3, seed: int = 12345, workers: int = 1,
+               on_result=None) -> dict:
+    """Re-simulate a seeded sample of one hand's shipped grasps under the recipe's protocol and `seed` (not one
+    the filter used: its seeds are per-batch hashes), and return the pass rate with its 95 % Wilson interval
+    and the mean start-pose penetration."""
+    from gmpp_data.multidex import read_multidex
+    from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
+    from gmpp_data.stats import wilson_interval
+
+    grasps = read_multidex(Path(out) / hand / f"{hand}.pt")
+    rows = sample_rows(grasps.object_names, per_pair, seed)
+    jobs = [GraspJob(i, hand, grasps.object_names[i], tuple(float(v) for v in grasps.q[i])) for i in rows]
+    records = run_grasps(jobs, RunSettings(load_protocol(RECIPE["protocol"]), Path(assets).resolve(), seed), workers, on_result)
+    passed = sum(r["success"] for r in records)
+    low, high = wilson_interval(passed, len(records))
+    depths = [r["penetration"]["depth"] for r in records if "penetration" in r]
+    return {"seed": seed, "per_pair": per_pair, "grasps": len(records), "passed": passed, "rate": passed / len(records) if records else None,
+            "interval": [low, high], "mean_penetration_m": float(np.mean(depths)) if depths else None,
+            "rows": rows, "success": [bool(r["success"]) for r in records]}
+
+
+def shortfall_reason(summary: dict, name: str) -> str:
+    """Why a pair kept fewer than the recipe's count, from its measured counts: nothing passed the geometric rule
+    (no placement with every contact on the surface and no penetration: the object does not fit the hand), or
+    grasps passed it but failed the physics filter (the hand cannot hold it), or the batches ran out."""
+    tried, passed, kept = (summary[k].get(name, 0) for k in ("tried_by_object", "passed_by_object", "objects"))
+    if passed == 0:
+        return f"no geometric pass in {tried} tries (the object does not fit the hand)"
+    if kept == 0:
+        return f"{passed} geometric passes of {tried} tries, none held in physics"
+    return f"{passed} geometric passes of {tried} tries, {kept} held; batches ran out"
+
+
+def write_card(record: dict, path: Path = REALHAND_DATA / "CARD.md") -> str:
+    """The dataset card (markdown) from `recipe.json`'s record: the recipe, counts per hand and object, tried,
+    CPU minutes, re-simulation, penetration, diversity, the pairs under the count with their measured reason,
+    and the licence note. Written by `gmpp rebuild realhand`; nothing in it is typed by hand."""
+    r, hands = record["recipe"], record["hands"]
+    lines = ["# gmpp's own MultiDex: real-hand grasps (dataset card)", "",
+             "Physics-filtered grasps of the five MultiDex hands on the MultiDex objects present in GenDexGrasp's data release,",
+             "made by `gmpp rebuild realhand --assets DATA` (gmpp_data/realhand.py). Files: `MultiDex/<hand>/<hand>.pt`",
+             "(GenDexGrasp's format, q in the object frame) and `MultiDex/<hand>/parts/<object>.npz` (one per pair, so a",
+             "rebuild resumes per pair). This card is generated from `recipe.json`.", "",
+             "## Recipe", "", "```json", json.dumps(r, indent=2, sort_keys=True), "```", "",
+             f"Objects: {len(record.get('objects', []))} present; missing from the data release: {', '.join(record.get('missing_objects', [])) or 'none'}.", "",
+             "## Per hand", "",
+             "| hand | kept | objects with >= %d | tried | CPU min | re-simulation pass [95 %% interval] | penetration | joint diversity |" % r["per_object"],
+             "|---|---|---|---|---|---|---|---|"]
+    for hand in r["hands"]:
+        s = hands.get(hand)
+        if s is None:
+            lines.append(f"| {hand} | not built yet | | | | | | |")
+            continue
+        full = sum(1 for v in s["objects"].values() if v >= r["per_object"])
+        check = s.get("resimulation")
+        resim = "not run" if not check else f"{100 * check['rate']:.1f} % [{100 * check['interval'][0]:.1f}, {100 * check['interval'][1]:.1f}] (n={check['grasps']}, seed {check['seed']})"
+        depth = "" if not check or check["mean_penetration_m"] is None else f"{1000 * check['mean_penetration_m']:.2f} mm"
+        lines.append(f"| {hand} | {s['kept']} | {full} of {len(s['objects'])} | {s['tried']} | {s['cpu_seconds'] / 60:.1f} | {resim} | {depth} | {s['joint_diversity']:.3f} rad |")
+    lines += ["", "Penetration is the mean start-pose depth of the re-simulated sample in the simulator's check; joint diversity",
+              "is the mean over joints of the per-joint standard deviation of the hand's kept grasps.", "",
+              f"## Pairs under {r['per_object']} grasps, with the measured reason", ""]
+    short = [(hand, name, kept) for hand in r["hands"] if hand in hands for name, kept in hands[hand]["objects"].items() if kept < r["per_object"]]
+    if not short:
+        lines.append("None.")
+    else:
+        lines += ["| hand | object | kept | reason |", "|---|---|---|---|"]
+        lines += [f"| {hand} | {name} | {kept} | {shortfall_reason(hands[hand], name)} |" for hand, name, kept in short]
+    lines += ["", "## Grasps per object", "", "| object | " + " | ".join(h for h in r["hands"] if h in hands) + " |",
+              "|---|" + "---|" * len([h for h in r["hands"] if h in hands])]
+    for name in record.get("objects", []):
+        lines.append(f"| {name} | " + " | ".join(str(hands[h]["objects"].get(name, 0)) for h in r["hands"] if h in hands) + " |")
+    lines += ["", "## Licence", "", LICENCE_NOTE, ""]
+    text = "\n".join(lines)
+    Path(path).write_text(text)
+    return text
