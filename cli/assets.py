@@ -9,6 +9,7 @@ Examples:
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Optional
 
@@ -69,7 +70,11 @@ def show(
     from gmpp_data.hands import load_hand
     from gmpp_data.hands.report import hand_summary
 
-    summary = hand_summary(load_hand(hand, assets, config), rest_pose)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = load_hand(hand, assets, config)
+    summary = hand_summary(loaded, rest_pose)
+    summary["warnings"] = [str(w.message) for w in caught]
     if json:
         print_json(summary)
         return
@@ -87,7 +92,11 @@ def check(
     from gmpp_data.hands import load_hand
     from gmpp_data.hands.report import check_hand
 
-    report = check_hand(load_hand(str(urdf), None, config))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        hand = load_hand(str(urdf), None, config)
+    report = check_hand(hand)
+    report["warnings"] = [str(w.message) for w in caught]
     if json:
         print_json(report)
         return
@@ -102,12 +111,23 @@ def check(
 def _print_summary(summary: dict) -> None:
     console.print(f"[bold]{summary['name']}[/]  {summary['dof']} DoF, q length {summary['q_dim']}, root '{summary['root_link']}', rest pose {summary['rest_pose']}")
     console.print(f"urdf: {summary['urdf']}\nconfiguration: {summary['config_source']}")
-    joints = Table(title="joints (q[9:] order)")
-    for column in ("#", "name", "type", "lower", "upper", "rest", "effort", "velocity", "mimic"):
+    for message in summary.get("warnings", []):
+        console.print(f"[yellow]warning[/]: {message}", highlight=False)
+    joints = Table(title="joints (q[9:] order, the independent coordinates)")
+    for column in ("#", "name", "type", "lower", "upper", "limits from", "rest", "effort", "velocity", "followers"):
         joints.add_column(column)
     for i, j in enumerate(summary["joints"]):
-        joints.add_row(str(i), j["name"], j["type"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", f"{j['rest']:.3f}", str(j["effort"]), str(j["velocity"]), j["mimic"] or "")
+        joints.add_row(str(i), j["name"], j["type"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", j["limits_source"], f"{j['rest']:.3f}",
+                       str(j["effort"]), str(j["velocity"]), str(len(j["followers"])) if j["followers"] else "")
     console.print(joints)
+    if summary["mimic_joints"]:
+        mimics = Table(title="mimic joints (not in q: value = multiplier x master + offset)")
+        for column in ("name", "master", "multiplier", "offset", "reaches"):
+            mimics.add_column(column)
+        for m in summary["mimic_joints"]:
+            mimics.add_row(m["name"], m["master"] + ("" if m["declared"] == m["master"] else f" (via {m['declared']})"),
+                           f"{m['multiplier']:g}", f"{m['offset']:g}", f"[{m['lower']:.3f}, {m['upper']:.3f}]")
+        console.print(mimics)
     keypoints = Table(title="keypoints (0 seeds grasp generation)")
     for column in ("#", "name", "link", "xyz (link frame, m)"):
         keypoints.add_column(column)

@@ -11,6 +11,12 @@ self-loop on every real node. Per node, all in the hand frame at the rest pose, 
   limit_lower, limit_upper   parent joint limits (zeros for fixed joints and the root)        [ablations]
   origin_xyz    link frame origin                                                          [ablations]
 
+Mimic joints (hands/coupling.py) are edges like any other joint and their child links are nodes. Their features
+describe the joint as it moves: its own origin and axis, and as limits the range it actually reaches while its
+master moves over the master's usable range (multiplier * [lower, upper] + offset, sorted); a master's limits
+are that usable range (its own, narrowed so that every follower stays inside its limits). These are the
+`Hand.parent_joint` ranges. The coupling itself (which joint follows which) is not a feature.
+
 Feature sets: `full` (the paper's: offset, centre, size), `joints` (offset, axis, limits) and `links` (origin,
 centre, size). The graph is zero-padded to S_M nodes with a node mask; a hand with more links is an error.
 """

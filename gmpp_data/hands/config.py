@@ -12,12 +12,17 @@ but `name` optional; unknown keys are an error, so typos do not pass silently):
     thumb_link: thproximal       # only for automatic keypoints: a link on the finger that plays the thumb
     drive_effort: 0.7            # number for every joint, or {joint: value}; overrides URDF effort (Allegro's is 0)
     drive_velocity: 6.0          # same form, overrides URDF velocity
+    joint_limits:                # {joint: [lower, upper]} (rad or m): replaces the URDF's (or the continuous
+      THJ5: [-1.0, 1.0]          #   default [-pi, pi]) range of any movable joint, mimic joints included
+    mimic: coupled               # coupled (default): <mimic> joints follow their master and are not in q;
+                                 #   independent: every movable joint is a coordinate (MultiDex's EZGripper, Barrett)
     keypoints:                   # ordered with intent: keypoint 0 seeds grasp generation
       - {name: thumb_tip, link: thdistal, xyz: [0.0, 0.0, 0.02]}
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -29,10 +34,15 @@ import yaml
 from gmpp_data.errors import ConfigError
 
 REST_POSE_RULES = ("mid", "quarter")
+MIMIC_MODES = ("coupled", "independent")
 CONFIG_KEYS = {
     "name", "root_link", "rest_pose", "mesh_frame_fix_rpy", "exclude_links", "thumb_link", "drive_effort",
-    "drive_velocity", "keypoints", "notes",
+    "drive_velocity", "joint_limits", "mimic", "keypoints", "notes",
 }
+# Shipped hands whose data lists their URDF's mimic joints as independent coordinates: GenDexGrasp's MultiDex
+# EZGripper (4 joints) and Barrett (8), whose FK ignored <mimic>, and the Franka hand of the embedded grasps (2).
+# Their YAML files do not say `mimic: independent` yet; this keeps their q layout until they do (then delete).
+_INDEPENDENT_MIMIC_BUILTINS = ("ezgripper", "barrett", "franka_hand")
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,8 @@ class HandConfig:
         exclude_links: links whose surface is not sampled into the gripper point cloud.
         thumb_link: for automatic keypoints only, a link of the finger that plays the thumb (keypoint 0).
         drive_effort / drive_velocity: None (use the URDF), one number for all joints, or {joint: value}.
+        joint_limits: None or {joint: (lower, upper)}, replacing the URDF's range (or the continuous default).
+        mimic: "coupled" (mimic joints follow their master, not in q) or "independent" (every joint in q).
         keypoints: ordered keypoints; None means "derive automatically".
         source: where this configuration came from (a file path, "builtin:<name>" or "automatic").
         notes: free text shown by `gmpp assets show`.
@@ -69,6 +81,8 @@ class HandConfig:
     thumb_link: str | None = None
     drive_effort: float | dict[str, float] | None = None
     drive_velocity: float | dict[str, float] | None = None
+    joint_limits: dict[str, tuple[float, float]] | None = None
+    mimic: str = "coupled"
     keypoints: tuple[Keypoint, ...] | None = None
     source: str = "automatic"
     notes: str = ""
@@ -87,6 +101,20 @@ class HandConfig:
             for number in values:
                 if not isinstance(number, (int, float)) or not math.isfinite(number) or number <= 0:
                     raise ConfigError(f"{where}: {key} values must be positive finite numbers, got {number!r}")
+        if self.mimic not in MIMIC_MODES:
+            raise ConfigError(f"{where}: mimic '{self.mimic}' is not one of {', '.join(MIMIC_MODES)}")
+        if self.joint_limits is not None:
+            if not isinstance(self.joint_limits, dict):
+                raise ConfigError(f"{where}: joint_limits must be a mapping joint -> [lower, upper]")
+            limits = {}
+            for joint, pair in self.joint_limits.items():
+                if not _finite_vector(pair, 2):
+                    raise ConfigError(f"{where}: joint_limits '{joint}' must be two finite numbers [lower, upper], got {pair!r}")
+                lower, upper = (float(v) for v in pair)
+                if lower > upper:
+                    raise ConfigError(f"{where}: joint_limits '{joint}' is inverted, lower {lower} > upper {upper}")
+                limits[str(joint)] = (lower, upper)
+            object.__setattr__(self, "joint_limits", limits)
         if self.keypoints is not None:
             if len(self.keypoints) == 0:
                 raise ConfigError(f"{where}: keypoints list is empty")
@@ -96,6 +124,10 @@ class HandConfig:
             for keypoint in self.keypoints:
                 if not _finite_vector(keypoint.xyz, 3):
                     raise ConfigError(f"{where}: keypoint '{keypoint.name}' xyz must be three finite numbers")
+
+    def __hash__(self):
+        """Hashable although some values are mappings (load_hand caches on the configuration)."""
+        return hash((self.source, json.dumps(self.to_dict(), sort_keys=True, default=str)))
 
     def effort_for(self, joint: str, urdf_value: float | None) -> float | None:
         return _override(self.drive_effort, joint, urdf_value)
@@ -121,6 +153,10 @@ class HandConfig:
         for key in ("drive_effort", "drive_velocity"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
+        if self.joint_limits:
+            out["joint_limits"] = {joint: list(pair) for joint, pair in self.joint_limits.items()}
+        if self.mimic != "coupled":
+            out["mimic"] = self.mimic
         if self.keypoints is not None:
             out["keypoints"] = [{"name": k.name, "link": k.link, "xyz": [round(float(v), 6) for v in k.xyz]} for k in self.keypoints]
         if self.notes:
@@ -171,6 +207,9 @@ def config_from_dict(data: dict, source: str) -> HandConfig:
         value = data.get(key)
         if value is not None and not isinstance(value, (int, float, dict)):
             raise ConfigError(f"hand config '{source}': {key} must be a number or a mapping joint -> number")
+    limits = data.get("joint_limits")
+    if limits is not None and not isinstance(limits, dict):
+        raise ConfigError(f"hand config '{source}': joint_limits must be a mapping joint -> [lower, upper]")
     return HandConfig(
         name=data.get("name"),
         root_link=data.get("root_link"),
@@ -180,6 +219,8 @@ def config_from_dict(data: dict, source: str) -> HandConfig:
         thumb_link=data.get("thumb_link"),
         drive_effort=data.get("drive_effort"),
         drive_velocity=data.get("drive_velocity"),
+        joint_limits=limits,
+        mimic=data.get("mimic", "coupled"),
         keypoints=keypoints,
         source=source,
         notes=str(data.get("notes", "")).strip(),
@@ -209,4 +250,7 @@ def builtin_config(name: str) -> HandConfig | None:
     entry = resources.files("gmpp_data.hands") / "configs" / f"{name}.yaml"
     if not entry.is_file():
         return None
-    return config_from_dict(yaml.safe_load(entry.read_text()), f"builtin:{name}")
+    data = yaml.safe_load(entry.read_text())
+    if name in _INDEPENDENT_MIMIC_BUILTINS and isinstance(data, dict):
+        data.setdefault("mimic", "independent")
+    return config_from_dict(data, f"builtin:{name}")

@@ -4,6 +4,15 @@
 mesh reference is resolved to an absolute path (a missing mesh is an error here, not later) and the per-hand
 mesh frame fix is baked into the visual and collision origins. `Hand.urdf_text` is that normalised URDF, which
 the kinematics, pybullet and yourdfpy all read, so they agree on every frame.
+
+Joints (docs/hands.md, "Conventions"): q[9:] holds the independent joints. A `<mimic>` joint follows its master
+(value = multiplier * master + offset, chains resolved to the root master; hands/coupling.py) and is not in q;
+`hand.mimic_joints` lists them and `hand.full_joints(q[9:])` gives every movable joint's value. A master's
+range is its own intersected with the ranges that keep each follower inside the follower's own limits. With
+`mimic: independent` in the configuration the tags are removed from the normalised URDF and every movable joint
+is a coordinate (MultiDex's EZGripper and Barrett). Continuous joints get [-pi, pi] unless the configuration's
+`joint_limits` says otherwise (a warning names them); `joint_limits` overrides any joint's range and is written
+into the normalised URDF, like the drive overrides.
 """
 
 from __future__ import annotations
@@ -12,7 +21,8 @@ import copy
 import hashlib
 import math
 import re
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -21,19 +31,25 @@ import torch
 import trimesh
 import yourdfpy
 
-from gmpp_data.errors import ConfigError, GmppError
+from gmpp_data.errors import ConfigError, GmppError, URDFError
 from gmpp_data.geometry.rotation import matrix_from_rpy
 from gmpp_data.hands.config import HandConfig, Keypoint
+from gmpp_data.hands.coupling import JointCoupling, MimicJoint, master_range_for, reachable_range
 from gmpp_data.hands.kinematics import HandKinematics
 from gmpp_data.hands.meshes import link_visual_mesh, resolve_mesh_path
 from gmpp_data.hands.urdf import descendants, root_link, subtree, urdf_text
 
 IDENTITY_R6 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+CONTINUOUS_RANGE = (-math.pi, math.pi)
+"""Default range (rad) of a continuous joint: one full turn, centred, so that the `mid` rest pose is 0."""
 
 
 @dataclass(frozen=True)
 class JointInfo:
-    """One URDF joint as gmpp uses it. Limits are in rad (m for prismatic); continuous joints get [-pi, pi]."""
+    """One URDF joint as gmpp uses it. Limits are in rad (m for prismatic): the range gmpp uses (see the module
+    docstring): an independent joint's usable range, a mimic joint's the range it reaches as its master moves over
+    its own. `limits_source`: "urdf", "config", "continuous default", plus "+mimic" when followers narrowed it
+    or, for a mimic joint, "mimic". `mimic`: the independent joint a mimic joint follows, else None."""
 
     name: str
     type: str
@@ -46,6 +62,7 @@ class JointInfo:
     effort: float | None
     velocity: float | None
     mimic: str | None
+    limits_source: str = "urdf"
 
 
 class Hand:
@@ -71,15 +88,24 @@ class Hand:
         self.link_names: list[str] = descendants(self.robot, self.root_link)
         self._check_config_links()
         self.urdf_text = urdf_text(self.robot)
+        self._source = source
         by_child = {joint.child: joint for joint in self.robot.joints}
-        self.parent_joint: dict[str, JointInfo | None] = {
-            link: _joint_info(by_child[link], config) if link in by_child else None for link in self.link_names
-        }
-        self.kinematics = HandKinematics(self.urdf_text, self.link_names)
-        movable = {j.name: j for j in self.parent_joint.values() if j is not None and j.type != "fixed"}
-        self.joints: list[JointInfo] = [movable[name] for name in self.kinematics.joint_names]
-        if len(self.joints) != len(movable):
+        own = {link: _joint_info(by_child[link], config) if link in by_child else None for link in self.link_names}
+        self.kinematics = HandKinematics(self.urdf_text, self.link_names, source=source)
+        self.coupling: JointCoupling = self.kinematics.coupling
+        movable = {j.name: j for j in own.values() if j is not None and j.type != "fixed"}
+        if set(movable) != set(self.coupling.full_names):
             raise GmppError(f"{source}: joint order mismatch between gmpp and pytorch_kinematics (bug)")
+        coupled = _coupled_ranges(movable, self.coupling, source)
+        self.parent_joint: dict[str, JointInfo | None] = {
+            link: None if joint is None else coupled.get(joint.name, joint) for link, joint in own.items()
+        }
+        self.joints: list[JointInfo] = [coupled[name] for name in self.coupling.names]
+        self.all_joints: list[JointInfo] = [coupled[name] for name in self.coupling.full_names]
+        defaulted = [j.name for j in self.joints if j.limits_source.startswith("continuous default")]
+        if defaulted:
+            warnings.warn(f"{source}: continuous joint(s) {', '.join(defaulted)} get the default range [-pi, pi] rad; "
+                          "set joint_limits in the hand config to change it", UserWarning, stacklevel=2)
 
     # ------------------------------------------------------------------ basic facts
     @property
@@ -97,6 +123,15 @@ class Hand:
     @property
     def joint_names(self) -> list[str]:
         return [joint.name for joint in self.joints]
+
+    @property
+    def mimic_joints(self) -> tuple[MimicJoint, ...]:
+        """The joints that follow an independent one (not in q), in URDF joint order."""
+        return self.coupling.mimics
+
+    def full_joints(self, joints) -> np.ndarray:
+        """(..., DoF) independent joint values -> (..., F) every movable joint's, `all_joints` order."""
+        return self.coupling.expand(joints)
 
     @property
     def joint_limits(self) -> np.ndarray:
@@ -128,13 +163,19 @@ class Hand:
         for keypoint in self.config.keypoints or ():
             if keypoint.link not in known:
                 raise ConfigError(f"{where}: keypoint '{keypoint.name}' is on unknown link '{keypoint.link}'")
+        joint_names = {joint.name for joint in self.robot.joints}
         for key in ("drive_effort", "drive_velocity"):
             setting = getattr(self.config, key)
             if isinstance(setting, dict):
-                joint_names = {joint.name for joint in self.robot.joints}
                 for joint in setting:
                     if joint not in joint_names:
                         raise ConfigError(f"{where}: {key} names unknown joint '{joint}'")
+        fixed = {joint.name for joint in self.robot.joints if joint.type == "fixed"}
+        for joint in self.config.joint_limits or {}:
+            if joint not in joint_names:
+                raise ConfigError(f"{where}: joint_limits names unknown joint '{joint}'")
+            if joint in fixed:
+                raise ConfigError(f"{where}: joint_limits names fixed joint '{joint}'")
 
     # ------------------------------------------------------------------ poses
     def rest_joints(self, rule: str | None = None) -> np.ndarray:
@@ -169,7 +210,7 @@ class Hand:
 
     @cached_property
     def _kinematics64(self) -> HandKinematics:
-        return HandKinematics(self.urdf_text, self.link_names, dtype=torch.float64)
+        return HandKinematics(self.urdf_text, self.link_names, dtype=torch.float64, source=self._source)
 
     def keypoint_positions(self, q) -> np.ndarray:
         """(B, N, 3) object-frame keypoints for q (B, 9 + DoF)."""
@@ -217,6 +258,34 @@ class Hand:
         return f"Hand({self.name!r}, dof={self.dof}, links={len(self.link_names)}, urdf={self.urdf_path})"
 
 
+def _coupled_ranges(movable: dict[str, JointInfo], coupling: JointCoupling, source: str) -> dict[str, JointInfo]:
+    """Joint name -> JointInfo with the ranges gmpp uses: a master's own range intersected with every follower's
+    (a follower on the continuous default does not narrow it: its range is a sampling default, not a limit), then
+    each follower's the range it reaches over that."""
+    out = dict(movable)
+    for master in coupling.names:
+        followers = coupling.followers(master)
+        if not followers:
+            continue
+        info = movable[master]
+        lower, upper = info.lower, info.upper
+        for follower in followers:
+            own = movable[follower.name]
+            if own.limits_source == "continuous default":
+                continue
+            low, high = master_range_for(own.lower, own.upper, follower.multiplier, follower.offset)
+            lower, upper = max(lower, low), min(upper, high)
+        if lower > upper:
+            raise URDFError(f"{source}: joint '{master}': no value keeps its mimic joints "
+                            f"({', '.join(f.name for f in followers)}) inside their limits")
+        narrowed = (lower, upper) != (info.lower, info.upper)
+        out[master] = replace(info, lower=lower, upper=upper, limits_source=info.limits_source + ("+mimic" if narrowed else ""))
+        for follower in followers:
+            low, high = reachable_range(lower, upper, follower.multiplier, follower.offset)
+            out[follower.name] = replace(movable[follower.name], lower=low, upper=high, mimic=master, limits_source="mimic")
+    return out
+
+
 def _joint_info(joint: yourdfpy.Joint, config: HandConfig) -> JointInfo:
     origin = np.eye(4) if joint.origin is None else np.asarray(joint.origin, dtype=np.float64)
     if joint.type == "fixed":
@@ -224,12 +293,16 @@ def _joint_info(joint: yourdfpy.Joint, config: HandConfig) -> JointInfo:
     else:
         axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
         axis = axis / np.linalg.norm(axis)
-    if joint.type in ("revolute", "prismatic"):
-        lower, upper = float(joint.limit.lower), float(joint.limit.upper)
-    elif joint.type == "continuous":
-        lower, upper = -math.pi, math.pi
-    else:
+    override = (config.joint_limits or {}).get(joint.name)
+    source = "urdf"
+    if joint.type == "fixed":
         lower = upper = 0.0
+    elif override is not None:  # also written into the URDF's <limit> (_normalise_geometry)
+        (lower, upper), source = override, "config"
+    elif joint.type == "continuous":
+        (lower, upper), source = CONTINUOUS_RANGE, "continuous default"
+    else:
+        lower, upper = float(joint.limit.lower), float(joint.limit.upper)
     limit = joint.limit
     effort = None if limit is None or limit.effort is None else float(limit.effort)
     velocity = None if limit is None or limit.velocity is None else float(limit.velocity)
@@ -244,7 +317,8 @@ def _joint_info(joint: yourdfpy.Joint, config: HandConfig) -> JointInfo:
         upper=upper,
         effort=config.effort_for(joint.name, effort),
         velocity=config.velocity_for(joint.name, velocity),
-        mimic=joint.mimic.joint if joint.mimic is not None else None,
+        mimic=None,  # set to the master by _coupled_ranges
+        limits_source=source,
     )
 
 
@@ -256,6 +330,13 @@ def _normalise_geometry(robot: yourdfpy.Robot, urdf_path: Path | None, mesh_dir:
         fix = np.eye(4)
         fix[:3, :3] = matrix_from_rpy(config.mesh_frame_fix_rpy)
     for joint in robot.joints:
+        if config.mimic == "independent":
+            joint.mimic = None  # every movable joint is a coordinate, for every reader of the URDF text
+        override = (config.joint_limits or {}).get(joint.name)
+        if override is not None and joint.type != "fixed":
+            if joint.limit is None:
+                joint.limit = yourdfpy.Limit()
+            joint.limit.lower, joint.limit.upper = override
         if joint.limit is not None:
             joint.limit.effort = config.effort_for(joint.name, joint.limit.effort)
             joint.limit.velocity = config.velocity_for(joint.name, joint.limit.velocity)

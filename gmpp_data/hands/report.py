@@ -11,9 +11,11 @@ from gmpp_data.morphology import morphology_graph
 
 
 def hand_summary(hand: Hand, rest_pose: str | None = None) -> dict:
-    """Joints, links, keypoints and the morphology table of `hand` at its rest pose."""
+    """Joints (the independent ones, q[9:]), mimic joints, links, keypoints and the morphology table of `hand` at
+    its rest pose."""
     graph = morphology_graph(hand, rest_pose)
     rest = dict(zip(hand.joint_names, hand.rest_joints(rest_pose)))
+    ranges = {j.name: j for j in hand.all_joints}
     return {
         "name": hand.name,
         "urdf": str(hand.urdf_path),
@@ -25,10 +27,18 @@ def hand_summary(hand: Hand, rest_pose: str | None = None) -> dict:
         "joints": [
             {
                 "name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
-                "lower": j.lower, "upper": j.upper, "rest": float(rest[j.name]),
-                "effort": j.effort, "velocity": j.velocity, "mimic": j.mimic,
+                "lower": j.lower, "upper": j.upper, "limits_source": j.limits_source, "rest": float(rest[j.name]),
+                "effort": j.effort, "velocity": j.velocity,
+                "followers": [m.name for m in hand.coupling.followers(j.name)],
             }
             for j in hand.joints
+        ],
+        "mimic_joints": [
+            {
+                "name": m.name, "master": m.master, "multiplier": m.multiplier, "offset": m.offset, "declared": m.declared,
+                "type": ranges[m.name].type, "lower": ranges[m.name].lower, "upper": ranges[m.name].upper,
+            }
+            for m in hand.mimic_joints
         ],
         "links": [
             {

@@ -163,6 +163,19 @@ def urdf_text(robot: yourdfpy.Robot) -> str:
 
     Pretty-printed on purpose: pybullet's URDF parser misreads very long lines (yourdfpy writes one line; the
     8.7 kB one-line Barrett file turned finger 2's last link by centimetres, the Robotiq file failed to load).
+    `<mimic>` tags are written back too (yourdfpy 0.0.60's writer drops them).
     """
     element = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False).write_xml()
+    _write_mimics(element, robot)
     return etree.tostring(element, xml_declaration=True, pretty_print=True, encoding="utf-8").decode("utf-8")
+
+
+def _write_mimics(element, robot: yourdfpy.Robot) -> None:
+    """Append each joint's `<mimic>` to its `<joint>` element (multiplier 1 and offset 0 when not given)."""
+    mimics = {joint.name: joint.mimic for joint in robot.joints if joint.mimic is not None}
+    for joint in element.findall("joint"):
+        mimic = mimics.get(joint.get("name"))
+        if mimic is not None:
+            multiplier = 1.0 if mimic.multiplier is None else float(mimic.multiplier)
+            offset = 0.0 if mimic.offset is None else float(mimic.offset)
+            etree.SubElement(joint, "mimic", joint=mimic.joint, multiplier=repr(multiplier), offset=repr(offset))

@@ -24,6 +24,11 @@ dro (DRO-Grasp ``utils/controller.py``)
 
 hold
     Start at q and hold q: a baseline and a test fixture.
+
+Mimic joints (hands/coupling.py) are not in q: both controllers act on the independent joints. gendexgrasp's
+gradient of an independent joint is the chain rule over the joints it drives, sum_f multiplier_f dL/dq_f;
+dro's automatic rule sums multiplier_f x area_f x (u_f . toward_f) over them (a parallel gripper's mirrored
+jaws then add up instead of cancelling). The scene makes the mimic joints follow (scene.py).
 """
 
 from __future__ import annotations
@@ -73,10 +78,11 @@ def _moved(hand, delta: np.ndarray) -> tuple[str, ...]:
 
 
 def downstream_links(hand) -> list[np.ndarray]:
-    """For each joint in q[9:] order, the (sorted) indices of the links it moves: its child and every link below."""
+    """For each movable joint (`hand.all_joints` order: q[9:] order for a hand without mimic joints), the
+    (sorted) indices of the links it moves: its child and every link below."""
     index = {name: i for i, name in enumerate(hand.link_names)}
     ancestors: dict[str, set[int]] = {}
-    joint_of_child = {joint.child: j for j, joint in enumerate(hand.joints)}
+    joint_of_child = {joint.child: j for j, joint in enumerate(hand.all_joints)}
     for link in hand.link_names:  # depth-first: a parent comes before its children
         parent_joint = hand.parent_joint[link]
         inherited = set() if parent_joint is None else set(ancestors[parent_joint.parent])
@@ -84,13 +90,14 @@ def downstream_links(hand) -> list[np.ndarray]:
             inherited.add(joint_of_child[link])
         ancestors[link] = inherited
     return [np.array(sorted(index[link] for link in hand.link_names if j in ancestors[link]), dtype=np.int64)
-            for j in range(hand.dof)]
+            for j in range(len(hand.all_joints))]
 
 
 def point_jacobian(hand, transforms: np.ndarray, joint: int, points: np.ndarray) -> np.ndarray:
-    """(P, 3) velocity of object-frame `points` (P, 3) per unit speed of joint `joint` (all points assumed to
-    lie on links it moves). transforms: (L, 4, 4) object-frame link poses at the current q."""
-    info = hand.joints[joint]
+    """(P, 3) velocity of object-frame `points` (P, 3) per unit speed of movable joint `joint` (index into
+    `hand.all_joints`; all points assumed to lie on links it moves). transforms: (L, 4, 4) object-frame link
+    poses at the current q."""
+    info = hand.all_joints[joint]
     child = transforms[hand.link_index(info.child)]
     axis = child[:3, :3] @ info.axis  # the joint frame is the child link frame
     if info.type == "prismatic":
@@ -158,16 +165,18 @@ def adam_step_delta(hand, q: np.ndarray, local_points: np.ndarray, local_normals
     normals = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
     distance, _ = cKDTree(object_points).query(points)
     masked = distance < controller.contact_threshold
+    full = np.zeros(len(hand.all_joints))
+    for f, links in enumerate(downstream_links(hand)):
+        use = masked & np.isin(link_of, links)
+        if use.any():
+            # dL/dq_f = sum_i d|p_i - target_i|/dp_i . dp_i/dq_f, with p_i - target_i = -0.2 n_i at the current q
+            full[f] = -float(np.sum(normals[use] * point_jacobian(hand, transforms, f, points[use])))
+    gradients = full if hand.coupling.identity else hand.coupling.matrix.T @ full  # chain rule over mimic joints
     delta = np.zeros(hand.dof)
     frozen = set(rule.frozen_joints)
-    for j, links in enumerate(downstream_links(hand)):
-        if hand.joint_names[j] in frozen:
+    for j, gradient in enumerate(gradients):
+        if hand.joint_names[j] in frozen or gradient == 0.0:
             continue
-        use = masked & np.isin(link_of, links)
-        if not use.any():
-            continue
-        # dL/dq_j = sum_i d|p_i - target_i|/dp_i . dp_i/dq_j, with p_i - target_i = -0.2 n_i at the current q
-        gradient = -float(np.sum(normals[use] * point_jacobian(hand, transforms, j, points[use])))
         delta[j] = -controller.step * gradient / (abs(gradient) + _ADAM_EPS)
     return delta, int(masked.sum())
 
@@ -183,23 +192,28 @@ def dro_outer_inner(hand, q: np.ndarray, controller: Controller, rule: HandRule)
     limits = hand.joint_limits
     frozen = set(rule.frozen_joints)
     below = None
+    full_index = {info.name: f for f, info in enumerate(hand.all_joints)}
     for j, info in enumerate(hand.joints):
         if info.name in frozen:
             continue
         direction = rule.joint_directions.get(info.name, rule.link_direction)
-        child = transforms[hand.link_index(info.child)]
-        origin = child[:3, 3]
-        if direction is not None:
+        if direction is not None:  # the joint's own child link (a mimic joint's followers do not count here)
+            child = transforms[hand.link_index(info.child)]
             rotation = child[:3, :3]
             motion = np.cross(rotation @ info.axis, rotation @ np.asarray(direction, dtype=np.float64))
-            toward = -origin / max(np.linalg.norm(origin), 1e-12)
+            toward = -child[:3, 3] / max(np.linalg.norm(child[:3, 3]), 1e-12)
+            dot = float(motion @ toward)
         else:
             below = downstream_links(hand) if below is None else below
-            centroid, motion = _subtree_centroid_motion(hand, transforms, j, below[j])
-            if centroid is None:
+            driven = [(full_index[info.name], 1.0)] + [(full_index[m.name], m.multiplier) for m in hand.coupling.followers(info.name)]
+            dot, found = 0.0, False
+            for f, multiplier in driven:
+                centroid, motion, area = _subtree_centroid_motion(hand, transforms, f, below[f])
+                if centroid is not None:
+                    found = True
+                    dot += multiplier * area * float(motion @ (-centroid / max(np.linalg.norm(centroid), 1e-12)))
+            if not found:
                 continue
-            toward = -centroid / max(np.linalg.norm(centroid), 1e-12)
-        dot = float(motion @ toward)
         value, lower, upper = joints[j], limits[j, 0], limits[j, 1]
         if rule.style == "robotiq":  # DRO: "open -> upper, close -> lower"
             outer[j] = value + controller.outer_fraction * ((value - lower) if dot <= 0 else (value - upper))
@@ -211,8 +225,9 @@ def dro_outer_inner(hand, q: np.ndarray, controller: Controller, rule: HandRule)
 
 
 def _subtree_centroid_motion(hand, transforms: np.ndarray, joint: int, links: np.ndarray):
-    """(centroid (3,), its velocity per unit joint speed (3,)) of the area-weighted link-mesh centroids below a
-    joint, or (None, None) when no link below it has a mesh."""
+    """(centroid (3,), its velocity per unit joint speed (3,), total area) of the area-weighted link-mesh
+    centroids below movable joint `joint` (`hand.all_joints` index), or (None, None, 0) when no link below it
+    has a mesh."""
     centres, weights = [], []
     for index in links:
         mesh = hand.link_meshes.get(hand.link_names[index])
@@ -222,7 +237,7 @@ def _subtree_centroid_motion(hand, transforms: np.ndarray, joint: int, links: np
         centres.append(pose[:3, :3] @ np.asarray(mesh.centroid) + pose[:3, 3])
         weights.append(float(mesh.area))
     if not centres:
-        return None, None
+        return None, None, 0.0
     centres, weights = np.array(centres), np.array(weights)
     velocity = point_jacobian(hand, transforms, joint, centres)
-    return (weights @ centres) / weights.sum(), (weights @ velocity) / weights.sum()
+    return (weights @ centres) / weights.sum(), (weights @ velocity) / weights.sum(), float(weights.sum())

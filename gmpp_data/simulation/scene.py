@@ -96,6 +96,7 @@ ROOT_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1))
 WORLD_LINK = "gmpp_world"
 _DUMMY_MASS = 0.01  # kg of each virtual root link (pybullet needs mass on every moving link)
 _DUMMY_INERTIA = 1e-5
+_GEAR_FORCE = 1e4  # N m (N for prismatic) cap of a mimic joint's gear constraint: rigid next to any drive
 _HULL_SAMPLES = 512  # points on a hull checked against the mesh for the hull-is-enough test
 _MESH_SAMPLES = 50000  # surface samples of the mesh they are measured to
 
@@ -455,11 +456,14 @@ class Scene:
             self.joint_index[info[1].decode()] = j
             self.link_index[info[12].decode()] = j
         self.link_index.setdefault(hand.root_link, -1)  # fixed mode: the root is the base
-        missing = [name for name in hand.joint_names if name not in self.joint_index]
+        missing = [joint.name for joint in hand.all_joints if joint.name not in self.joint_index]
         if missing:
             raise AssetError(f"{files.urdf}: pybullet lost joint(s) {', '.join(missing)}")
         self.root_joints = [self.joint_index[name] for name in ROOT_JOINTS] if files.root == "movable" else []
         self.hand_joints = [self.joint_index[name] for name in hand.joint_names]
+        self.mimic_joints = [(self.joint_index[m.name], self.joint_index[m.master], m.multiplier, m.offset)
+                             for m in hand.mimic_joints]
+        self._couple_mimic_joints()
         self._links = [self.link_index[name] for name in hand.link_names]
         base = p.getDynamicsInfo(body, -1, physicsClientId=c)
         self._base_inertial = (base[3], base[4])
@@ -489,6 +493,18 @@ class Scene:
         self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt)
                               for rate in (settings.linear_damping, settings.angular_damping))
 
+    def _couple_mimic_joints(self) -> None:
+        """Each mimic joint follows its master through a gear constraint, follower - multiplier x master = offset
+        (Bullet's gear row: q_A + ratio q_B = target, A the follower), with erp 1 against drift; its default
+        velocity motor is switched off. Contact on a follower's links then loads the master, as a linkage does."""
+        c, body = self.client, self.hand_body
+        for follower, master, multiplier, offset in self.mimic_joints:
+            p.setJointMotorControl2(body, follower, p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0, physicsClientId=c)
+            gear = p.createConstraint(body, follower, body, master, p.JOINT_GEAR, (0, 1, 0), (0, 0, 0), (0, 0, 0),
+                                      physicsClientId=c)
+            p.changeConstraint(gear, gearRatio=-float(multiplier), relativePositionTarget=float(offset), erp=1.0,
+                               maxForce=_GEAR_FORCE, physicsClientId=c)
+
     # -------------------------------------------------------------- hand state
     def driven_joints(self) -> list[int]:
         return self.root_joints + self.hand_joints
@@ -507,6 +523,9 @@ class Scene:
             p.resetBasePositionAndOrientation(body, com_pos, com_orn, physicsClientId=c)
         for index, value in zip(self.hand_joints, joints):
             p.resetJointState(body, index, float(value), 0.0, physicsClientId=c)
+        for follower, master, multiplier, offset in self.mimic_joints:  # mimic joints at their master's value
+            value = p.getJointState(body, master, physicsClientId=c)[0]
+            p.resetJointState(body, follower, multiplier * value + offset, 0.0, physicsClientId=c)
 
     def root_values(self, q: np.ndarray) -> list[float]:
         """The six virtual joint values (t, intrinsic XYZ Euler) of q's root pose ([] in fixed mode)."""

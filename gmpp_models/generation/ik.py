@@ -108,19 +108,23 @@ class _Problem:
         self.sdf, self.surface, self.penetration_weight = sdf, surface, penetration_weight
         limits = torch.as_tensor(hand.joint_limits, dtype=torch.float64)
         self.lower, self.upper = limits[:, 0], limits[:, 1]
-        # joint j moves link l when j's child link is l or one of l's ancestors
-        child = [hand.link_index(j.child) for j in hand.joints]
-        moves = np.zeros((hand.dof, len(hand.link_names)), dtype=bool)
+        # per movable joint f (mimic joints included): f moves link l when f's child link is l or one of l's
+        # ancestors; the Jacobian of the independent joints is that of every joint times the coupling matrix
+        joints = hand.all_joints
+        names = [j.name for j in joints]
+        child = [hand.link_index(j.child) for j in joints]
+        moves = np.zeros((len(joints), len(hand.link_names)), dtype=bool)
         for l, link in enumerate(hand.link_names):
             joint = hand.parent_joint[link]
             while joint is not None:
                 if joint.type != "fixed":
-                    moves[hand.joint_names.index(joint.name), l] = True
+                    moves[names.index(joint.name), l] = True
                 joint = hand.parent_joint[joint.parent]
         self.joint_child = torch.as_tensor(child, dtype=torch.long)
-        self.joint_axis = torch.as_tensor(np.array([j.axis for j in hand.joints]).reshape(-1, 3), dtype=torch.float64)
-        self.revolute = torch.as_tensor([j.type != "prismatic" for j in hand.joints])
+        self.joint_axis = torch.as_tensor(np.array([j.axis for j in joints]).reshape(-1, 3), dtype=torch.float64)
+        self.revolute = torch.as_tensor([j.type != "prismatic" for j in joints])
         self.moves = torch.as_tensor(moves)
+        self.coupling = None if hand.coupling.identity else torch.as_tensor(hand.coupling.matrix, dtype=torch.float64)  # (F, D)
 
     def pose(self, x: torch.Tensor, base: torch.Tensor) -> torch.Tensor:
         """(..., 6 + D) variables and (..., 3, 3) base rotations -> (..., 9 + D) q."""
@@ -156,7 +160,7 @@ class _Problem:
     def _point_jacobian(self, frames: torch.Tensor, q: torch.Tensor, points: torch.Tensor, link: torch.Tensor) -> torch.Tensor:
         """(BV, P, 3, 6 + D) d point / d x for points on links `link` (P,)."""
         count, num = points.shape[:2]
-        dof = self.joint_axis.shape[0]
+        dof = self.lower.shape[0]
         jacobian = torch.zeros(count, num, 3, 6 + dof, dtype=points.dtype)
         jacobian[..., :3] = torch.eye(3, dtype=points.dtype)
         rotation = matrix_from_rot6d(q[:, 3:9])  # (BV, 3, 3)
@@ -167,8 +171,8 @@ class _Problem:
             origin = frames[:, self.joint_child, :3, 3]
             lever = points[:, :, None, :] - origin[:, None]  # (BV, P, D, 3)
             motion = torch.where(self.revolute[None, None, :, None], torch.cross(axis[:, None].expand_as(lever), lever, dim=-1), axis[:, None].expand_as(lever))
-            motion = motion * self.moves[:, link].T[None, :, :, None]
-            jacobian[..., 6:] = motion.transpose(-1, -2)
+            motion = motion * self.moves[:, link].T[None, :, :, None]  # (BV, P, F, 3)
+            jacobian[..., 6:] = motion.transpose(-1, -2) if self.coupling is None else motion.transpose(-1, -2) @ self.coupling
         return jacobian
 
     def project(self, x: torch.Tensor, bound: float) -> torch.Tensor:
