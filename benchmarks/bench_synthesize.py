@@ -1,8 +1,8 @@
 """Grasp synthesis throughput on the real hands: grasps kept after the physics filter per CPU-minute, for the
-synthesis path of the previous release (per-point indexed link frames and every self-pair measured in the
-energy; every push window simulated) against today's (one-hot frame products, only self-pairs within the
-margin measured; the filter stops a per-window test at its first failed window), in this process, with the same
-seeds. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
+synthesis path of the previous release (400 annealing steps; per-point indexed link frames and every self-pair
+measured in the energy; every push window simulated) against today's defaults (200 steps; one-hot frame
+products, only self-pairs within the margin measured; the filter stops a per-window test at its first failed
+window), in this process, with the same seeds. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
 so the two annealings drift apart and the kept counts differ a little: the ratio is of kept grasps per CPU-minute.
 
     GMPP_ASSETS=../shared/assets/gendexgrasp/data python benchmarks/bench_synthesize.py
@@ -76,11 +76,14 @@ def previous_release():
         optimizer.grasp_energy, runner.simulate_grasp = saved_energy, saved_simulate
 
 
-def one_object(hand, object_name, assets, batches: int, seed: int) -> tuple[int, float]:
+PREVIOUS_ITERATIONS = 400  # the previous release's default (SynthesisConfig.iterations)
+
+
+def one_object(hand, object_name, assets, batches: int, seed: int, iterations: int = SynthesisConfig.iterations) -> tuple[int, float]:
     """(kept, CPU seconds) of one object's synthesis with a fixed amount of work."""
     physics = SimulationFilter(hand.name, "gendexgrasp", assets, 2)
     start = time.process_time()
-    result = synthesize_object(hand, object_name, assets, 10_000, SynthesisConfig(seed=seed), KeepRule(), physics, max_batches=batches)
+    result = synthesize_object(hand, object_name, assets, 10_000, SynthesisConfig(seed=seed, iterations=iterations), KeepRule(), physics, max_batches=batches)
     return len(result.q), time.process_time() - start
 
 
@@ -108,7 +111,7 @@ def main() -> None:
                     kept, seconds = one_object(hand, args.object, assets, args.batches, repeat)
                 else:
                     with context():
-                        kept, seconds = one_object(hand, args.object, assets, args.batches, repeat)
+                        kept, seconds = one_object(hand, args.object, assets, args.batches, repeat, PREVIOUS_ITERATIONS)
                 rates.append(60 * kept / seconds)
                 kept_total += kept
             measured[label] = (rates, kept_total)

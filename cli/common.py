@@ -37,6 +37,10 @@ def handles_errors(command):
     return wrapper
 
 
+RAY_HELP = ("Run the tasks on a Ray cluster instead of --workers processes, same output: auto (the cluster this machine "
+            "joined, or $RAY_ADDRESS), HOST:PORT of the head, or ray://HOST:10001 (docs/cluster.md).")
+
+
 def print_json(data) -> None:
     sys.stdout.write(json.dumps(data, indent=2, default=str) + "\n")
 

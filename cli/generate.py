@@ -6,6 +6,7 @@ Examples:
     gmpp generate --model random --data demo.h5 --hand proc_quad4 --objects primitive+can --out random.pt
     gmpp eval --model runs/gmpp_shadowhand --data multidex.h5 --assets DATA --protocol gendexgrasp --out eval/
     gmpp eval --model runs/gm --model runs/gmpp --baseline random --data demo.h5 --seeds 3 --out eval/
+    gmpp eval --model runs/gmpp_shadowhand --data multidex.h5 --assets DATA --ray auto --out eval/
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import console, handles_errors, print_json, split_names
+from cli.common import RAY_HELP, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
 
 RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
@@ -107,7 +108,8 @@ def evaluate(
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp or geomatch."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
     initial_poses: int = typer.Option(6, "--ik-starts", min=1, help="Starting poses per grasp (gmpp preset)."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Simulation worker processes."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for generation (one hand each) and simulation."),
+    ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ):
     """Run the paper's evaluation (held-out hand x unseen objects x 4 grasps, simulated) and write its table."""
@@ -138,7 +140,7 @@ def evaluate(
     with _progress() as progress:
         task = progress.add_task("evaluate", total=total, item="")
         report = run_evaluation(methods, inputs, assets, protocol, config, range(seeds), out, workers,
-                                on_stage=lambda stage: progress.update(task, item=stage), on_grasp=lambda: progress.update(task, advance=1))
+                                on_stage=lambda stage: progress.update(task, item=stage), on_grasp=lambda: progress.update(task, advance=1), ray=ray)
     paths = write_tables(report, out)
     if json:
         print_json(report)

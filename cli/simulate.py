@@ -4,6 +4,7 @@ MultiDex-format grasp file.
 Examples:
     gmpp simulate grasps.pt --assets ../shared/assets/gendexgrasp/data --protocol gendexgrasp --out results.json
     gmpp simulate grasps.pt --assets DATA --protocol dro --workers 8 --seed 1 --out dro.json
+    gmpp simulate grasps.pt --assets DATA --protocol dro --ray 10.0.0.1:6379 --seed 1 --out dro.json
     gmpp simulate grasps.pt --assets DATA --protocol my_protocol.yaml --set push.duration=0.5 --out r.json
     gmpp simulate grasps.pt --assets DATA --hand shadowhand --max-per-pair 4 --record-trajectories --out r.json
 """
@@ -24,7 +25,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from cli.common import console, error_console, handles_errors, print_json
+from cli.common import RAY_HELP, console, error_console, handles_errors, print_json
 
 
 @handles_errors
@@ -35,6 +36,7 @@ def simulate(
     overrides: Optional[List[str]] = typer.Option(None, "--set", help="Override one protocol value, section.key=value (repeatable), e.g. push.duration=0.5."),
     out: Path = typer.Option(..., "--out", help="Results JSON, written when the run is complete."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes, each with its own pybullet client; results do not depend on it."),
+    ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Seeds the controller's and the penetration check's samples."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Only grasps of this hand (repeatable)."),
     object_: Optional[List[str]] = typer.Option(None, "--object", help="Only grasps of this object (repeatable)."),
@@ -87,11 +89,12 @@ def simulate(
 
         results, records = evaluate_grasp_file(
             grasps, assets, settings, seed=seed, workers=workers, hands=hand or None, objects=object_ or None,
-            max_per_pair=max_per_pair, record_every=record_every if record_trajectories else 0, on_stage=on_stage, on_prepared=on_prepared, on_result=on_result)
+            max_per_pair=max_per_pair, record_every=record_every if record_trajectories else 0, on_stage=on_stage, on_prepared=on_prepared, on_result=on_result, ray=ray)
     if record_trajectories:
         from gmpp_data.hands import load_hand
+        from gmpp_data.hands.catalog import hand_reference
 
-        hands = {name: load_hand(name, assets) for name in results["inputs"]["hands"]}
+        hands = {name: load_hand(hand_reference(name, entry.get("reference")), assets) for name, entry in results["inputs"]["hands"].items()}
         trajectories = trajectory_path(out)
         write_trajectories(trajectories, records, hands, settings, record_every, results_name=out.name)
         results["trajectories"] = trajectories.name
@@ -137,5 +140,6 @@ def _print_tables(results: dict) -> None:
         objects.add_row(name, str(counts["per_object"][name]["grasps"]), _percent(rate))
     console.print(objects)
     run = results["run"]
-    console.print(f"{run['simulate_seconds']:.1f} s simulating on {run['workers']} worker(s), "
+    where = f"the Ray cluster at {run['ray']}" if run.get("ray") else f"{run['workers']} worker(s)"
+    console.print(f"{run['simulate_seconds']:.1f} s simulating on {where}, "
                   f"{run['seconds_per_grasp']:.2f} s per grasp")

@@ -4,6 +4,7 @@ Examples:
     gmpp synthesize --hand proc_tri3 --objects primitive+can,primitive+ball --per-object 16 --out synth
     gmpp synthesize --hand shadowhand --assets data --objects contactdb+apple,ycb+pear --per-object 8 \\
         --protocol gendexgrasp --workers 2 --out synth
+    gmpp synthesize --hand proc_tri3 --objects primitive+can,primitive+ball --per-object 16 --ray auto --out synth
     gmpp synthesize --hand my_hand.urdf --objects mug.stl --per-object 32 --protocol none --out synth
 """
 
@@ -16,7 +17,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from cli.common import console, error_console, handles_errors, split_names
+from cli.common import RAY_HELP, console, error_console, handles_errors, split_names
 from gmpp_data.errors import GmppError
 
 
@@ -37,9 +38,10 @@ def synthesize(
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp data folder (or folder of URDFs and meshes)."),
     protocol: str = typer.Option("gendexgrasp", "--protocol", help="Physics filter: a gmpp simulate protocol (gendexgrasp, dro, FILE.yaml) or none."),
     workers: int = typer.Option(1, "--workers", min=1, help="Objects synthesised in parallel."),
+    ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Same seed, same output file."),
     restarts: int = typer.Option(32, "--restarts", min=1, help="Grasps optimised together per batch."),
-    iterations: int = typer.Option(400, "--iterations", min=1, help="Annealing steps per batch."),
+    iterations: int = typer.Option(200, "--iterations", min=1, help="Annealing steps per batch."),
     max_batches: int = typer.Option(8, "--max-batches", min=1, help="Batches tried per object before giving up."),
     physics_seeds: int = typer.Option(2, "--physics-seeds", min=1, help="Keep a grasp only if it passes the protocol under this many simulator seeds."),
     open_fraction: str = typer.Option("0.1,0.5", "--open-fraction", help="LOW,HIGH: each joint starts at lower + U(LOW, HIGH) x its range (wider: more diverse grasps)."),
@@ -63,7 +65,7 @@ def synthesize(
         try:
             summary = run(hand, list(objects), per_object, out, assets, config, protocol=None if protocol == "none" else protocol,
                           max_batches=max_batches, contacts_file=contacts, workers=workers, physics_seeds=physics_seeds,
-                          on_object=on_object, pool=pool)
+                          on_object=on_object, pool=pool, ray=ray)
         except KeyboardInterrupt:
             error_console.print("interrupted: run the same command again to resume (finished objects are kept)")
             raise typer.Exit(130) from None

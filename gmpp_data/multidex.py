@@ -52,6 +52,15 @@ class GraspSet:
     def __len__(self) -> int:
         return len(self.q)
 
+    def hand_references(self) -> dict[str, str]:
+        """hand name -> what `load_hand` takes: the recorded URDF path of a hand given by path (checked against
+        its sha256), else the name (gmpp_data.hands.catalog.hand_reference)."""
+        from gmpp_data.hands.catalog import hand_reference
+
+        info = self.info if isinstance(self.info, dict) else {}
+        return {name: hand_reference(name, info.get(name) if isinstance(info.get(name), dict) else None, self.source)
+                for name in dict.fromkeys(self.hand_names)}
+
     def for_hand(self, hand: str) -> tuple[np.ndarray, list[str], np.ndarray]:
         """(q (G_h, 9 + DoF), object names, record indices) of one hand's grasps."""
         index = np.array([i for i, name in enumerate(self.hand_names) if name == hand], dtype=np.int64)
@@ -162,10 +171,13 @@ def _check_record(record, q_dims, known_objects) -> str | None:
     return None
 
 
-def write_multidex(path: Path, q: Iterable, object_names: Iterable[str], hand_names: Iterable[str], info: dict | None = None) -> Path:
+def write_multidex(path: Path, q: Iterable, object_names: Iterable[str], hand_names: Iterable[str], info: dict | None = None,
+                   hand_records: Mapping[str, dict] | None = None) -> Path:
     """Write grasps in MultiDex format (q as float32 tensors, like the released files), atomically.
 
     `info` defaults to GenDexGrasp's per-hand statistics: {hand: {robot_name, num_total, num_per_object}}.
+    `hand_records` (hand -> `hand_record(hand)`) add, for hands given by URDF path, where later commands find
+    them ("urdf", "urdf_sha256" in that hand's entry; extra keys GenDexGrasp's readers ignore).
     """
     records = [(torch.as_tensor(np.asarray(v, dtype=np.float32)), str(o), str(h)) for v, o, h in zip(q, object_names, hand_names)]
     if info is None:
@@ -174,6 +186,9 @@ def write_multidex(path: Path, q: Iterable, object_names: Iterable[str], hand_na
             entry = info.setdefault(hand_name, {"robot_name": hand_name, "num_total": 0, "num_per_object": {}})
             entry["num_total"] += 1
             entry["num_per_object"][object_name] = entry["num_per_object"].get(object_name, 0) + 1
+    for hand_name, record in (hand_records or {}).items():
+        if record and isinstance(info.get(hand_name), dict):
+            info[hand_name].update(record)
     buffer = io.BytesIO()
     torch.save({"info": info, "metadata": records}, buffer)
     path = Path(path)

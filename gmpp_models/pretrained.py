@@ -143,6 +143,9 @@ def from_pretrained(path, map_location: str | torch.device = "cpu"):
         state = load_file(weights_file, device=str(map_location))
     except (SafetensorError, OSError, ValueError) as error:
         raise GmppError(f"{weights_file}: not a readable safetensors file ({str(error).splitlines()[0][:120]})") from None
+    broken = [key for key, tensor in state.items() if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
+    if broken:
+        raise GmppError(f"{weights_file}: {len(broken)} tensor(s) hold NaN or infinite values ({', '.join(broken[:3])}{' ...' if len(broken) > 3 else ''}): refused")
     model = create_model(config)
     expected = model.state_dict()
     missing, unexpected = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))

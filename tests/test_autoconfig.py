@@ -19,11 +19,12 @@ def fresh(path, **config):
     return Hand(read_urdf(path), HandConfig(name="h", **config), path)
 
 
-def test_tiny_hand_gets_fingertips_palm_then_proximal_links():
+def test_tiny_hand_gets_its_roles_tips_palm_middles_and_a_second_palm_point():
     hand = fresh(FIXTURES / "tiny_hand.urdf")
     keypoints = automatic_keypoints(hand)
-    assert [k.link for k in keypoints] == ["f1_dist", "f2_dist", "palm", "f1_prox", "f2_prox", keypoints[5].link]
-    assert keypoints[5].link in {"f1_dist", "f2_dist", "palm", "f1_prox", "f2_prox"}
+    # two fingers: no third tip, so slot 5 is a second point on the palm's inner face
+    assert [k.link for k in keypoints] == ["f1_dist", "f2_dist", "palm", "f1_prox", "f2_prox", "palm"]
+    assert keypoints[5].xyz[2] == pytest.approx(0.02, abs=1e-6) and keypoints[5].xyz != keypoints[2].xyz
     # fingertips: the far end of the distal boxes (z = 0.03 in the link frame), palm: its top face (z = 0.02)
     for tip in keypoints[:2]:
         assert tip.xyz[2] == pytest.approx(0.03, abs=1e-6)

@@ -196,3 +196,65 @@ def test_a_larger_pool_keeps_the_most_spread_grasps(synthesised, tmp_path):
         np.testing.assert_array_equal(qa[0], qb[0])  # the same batches come first; the selection starts from their first grasp
     print(f"joint diversity: first {first['joint_diversity']:.3f} rad, pool 3 {pooled['joint_diversity']:.3f} rad")
     assert pooled["joint_diversity"] > first["joint_diversity"]
+
+
+def test_self_penetration_and_penetration_terms_equal_brute_force_sums():
+    """E_spen sums margin - gap over point pairs of links that share no joint, closer than the margin; E_pen the
+    depths of hand points inside the object. Recomputed here pair by pair and point by point from FK."""
+    from gmpp_data.synthesis.energy import EnergyWeights, grasp_energy
+
+    hand = load_hand("proc_tri3")
+    geometry = hand_geometry(hand)
+    ball = load_object("primitive+ball")
+    sdf = object_sdf(ball)
+    rng = np.random.default_rng(4)
+    q = np.tile(hand.rest_q(), (6, 1))
+    q[:, 9:] = hand.joint_limits[:, 1] - rng.uniform(0, 0.05, (6, hand.dof))  # fingers closed: they meet each other
+    q[:, :3] = rng.normal(scale=0.01, size=(6, 3)) - hand.keypoint_positions(hand.rest_q())[0][2] * 0.5
+    weights = EnergyWeights()
+    qt = torch.as_tensor(q, dtype=torch.float32)
+    terms = grasp_energy(geometry, sdf, qt, torch.zeros(6, 4, dtype=torch.long), weights, torch.zeros(3))
+    frames = hand.link_transforms(q)  # (6, L, 4, 4) float64, an independent FK path
+    local, links = geometry.self_local.double().numpy(), geometry.self_link.numpy()
+    adjacent = {(hand.link_index(l), hand.link_index(j.parent)) for l, j in hand.parent_joint.items() if j is not None}
+    expected_spen = []
+    for b in range(6):
+        points = np.einsum("pij,pj->pi", frames[b, links, :3, :3], local) + frames[b, links, :3, 3]
+        total = 0.0
+        for i in range(len(points)):
+            for j in range(i + 1, len(points)):
+                a, c = links[i], links[j]
+                if a == c or (a, c) in adjacent or (c, a) in adjacent:
+                    continue
+                total += max(0.0, weights.self_margin - np.linalg.norm(points[i] - points[j]))
+        expected_spen.append(total)
+    assert max(expected_spen) > 0  # the premise: closed fingers do touch
+    np.testing.assert_allclose(terms["spen"].numpy(), expected_spen, rtol=1e-4, atol=1e-6)
+    per_point = frames[:, geometry.surface_link.numpy()]  # (6, P, 4, 4)
+    surface = np.einsum("bpij,pj->bpi", per_point[..., :3, :3], geometry.surface_local.double().numpy()) + per_point[..., :3, 3]
+    expected_pen = np.maximum(0.0, -sdf(torch.as_tensor(surface, dtype=torch.float32)).double().numpy()).sum(-1)
+    np.testing.assert_allclose(terms["pen"].numpy(), expected_pen, rtol=1e-4, atol=1e-6)
+
+
+def test_stopping_at_the_first_failed_window_gives_the_same_verdicts():
+    """The synthesis filter ends a per-window test at its first failed window; the verdict is the full test's."""
+    from gmpp_data.embedded import EMBEDDED_GRASPS
+    from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
+
+    grasps = read_multidex(EMBEDDED_GRASPS / "proc_pinch2" / "proc_pinch2.pt")
+    rng = np.random.default_rng(0)
+    jobs = []
+    for i in range(8):
+        q = grasps.q[i].copy()
+        if i % 2:
+            q[9:] += rng.normal(scale=0.4, size=len(q) - 9)  # spoil half of them
+        jobs.append(GraspJob(i, "proc_pinch2", grasps.object_names[i], tuple(q)))
+    protocol = load_protocol("gendexgrasp")
+    full = run_grasps(jobs, RunSettings(protocol, None, 3))
+    short = run_grasps(jobs, RunSettings(protocol, None, 3, stop_on_failure=True))
+    assert [r["success"] for r in full] == [r["success"] for r in short]
+    assert any(r["success"] for r in full) and not all(r["success"] for r in full)
+    for f, s in zip(full, short):
+        first_failed = next((k for k, w in enumerate(f["windows"]) if not w["passed"]), None)
+        assert len(s["windows"]) == (len(f["windows"]) if first_failed is None else first_failed + 1)
+    assert any(len(s["windows"]) < len(f["windows"]) for f, s in zip(full, short))

@@ -28,6 +28,7 @@ from gmpp_data.dataset.schema import FORMAT_NAME, SCHEMA_VERSION
 from gmpp_data.dataset.splits import build_splits
 from gmpp_data.errors import AssetError, GmppError
 from gmpp_data.hands import Hand, load_hand, rest_pose_cloud
+from gmpp_data.hands.catalog import find_hand, hand_record, hand_reference
 from gmpp_data.hands.kinematics import HandKinematics
 from gmpp_data.morphology import FEATURE_NAMES, S_M, morphology_graph
 from gmpp_data.multidex import load_pt, read_multidex
@@ -130,12 +131,15 @@ def read_grasps(files: list[Path], assets: Path | None, hands: Iterable[str] | N
         metadata = data.get("metadata", []) if isinstance(data, dict) else []
         names = {r[-1] for r in metadata if isinstance(r, (tuple, list)) and r and isinstance(r[-1], str)}
         kept = sorted(names if wanted_hands is None else names & wanted_hands)
+        info = data.get("info", {}) if isinstance(data, dict) and isinstance(data.get("info"), dict) else {}
+        references = {name: hand_reference(name, info.get(name) if isinstance(info.get(name), dict) else None, str(path)) for name in kept}
         q_dims = {}
         for name in kept:
             try:
-                q_dims[name] = load_hand(name, assets).q_dim
+                find_hand(references[name], assets)
             except AssetError:
-                pass  # reported per record by read_multidex as an unknown hand
+                continue  # not a hand gmpp can find: reported per record by read_multidex as an unknown hand
+            q_dims[name] = load_hand(references[name], assets).q_dim  # a hand that is found but broken says why
         grasps = read_multidex(path, q_dims=q_dims, objects=None if skip_unknown_objects else known_objects, hands=kept)
         report["records_read"] += len(grasps)
         for index, q, object_name, hand_name in zip(grasps.record_index, grasps.q, grasps.object_names, grasps.hand_names):
@@ -146,7 +150,7 @@ def read_grasps(files: list[Path], assets: Path | None, hands: Iterable[str] | N
                 continue
             entry = by_hand.get(hand_name)
             if entry is None:
-                entry = by_hand[hand_name] = HandGrasps(load_hand(hand_name, assets), [], [], [], path)
+                entry = by_hand[hand_name] = HandGrasps(load_hand(references[hand_name], assets), [], [], [], path)
             entry.q.append(q)
             entry.object_names.append(object_name)
             entry.source_index.append(index)
@@ -233,6 +237,7 @@ def hand_data(hand: Hand, config: PreprocessConfig) -> HandData:
     attributes = {
         "dof": hand.dof, "feature_names": list(FEATURE_NAMES), "config": json.dumps(hand.config.to_dict(), sort_keys=True),
         "urdf": hand.urdf_text, "urdf_source": str(hand.urdf_path), "rest_pose": config.rest_pose,
+        "reference": json.dumps(hand_record(hand), sort_keys=True),  # a hand given by URDF path: where to find it again
     }
     return HandData(hand.name, arrays, attributes, hand.urdf_text)
 

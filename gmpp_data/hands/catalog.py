@@ -7,6 +7,10 @@ A hand name resolves, in order, to:
   4. a built-in: pybullet_data's `pr2_gripper` and `franka_hand` (the hand sub-tree of franka_panda/panda.urdf);
   5. a procedural gripper (`proc_*`, see gmpp_data/procedural).
 Its configuration is the one given, else the shipped one for that name, else the automatic one (autoconfig.py).
+
+A hand given by URDF path has no name that a later command could look up, so every file gmpp writes records it
+(`hand_record`: the resolved path and the file's sha256), and readers turn that record back into what
+`load_hand` takes (`hand_reference`), refusing a URDF that has since changed or gone.
 """
 
 from __future__ import annotations
@@ -17,10 +21,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from gmpp_data.errors import AssetError
+from gmpp_data.errors import AssetError, GmppError
 from gmpp_data.hands.config import HandConfig, builtin_config, load_config_file
 from gmpp_data.hands.hand import Hand
 from gmpp_data.hands.urdf import read_urdf
+from gmpp_data.paths import sha256_file
 
 PYBULLET_HANDS = {"pr2_gripper": "pr2_gripper.urdf", "franka_hand": "franka_panda/panda.urdf"}
 META_FILE = Path("urdf") / "urdf_assets_meta.json"
@@ -136,7 +141,32 @@ def _load_hand(name_or_path: str, assets: Path | None, config: HandConfig | None
     hand = Hand(read_urdf(source.urdf), config, source.urdf, source.mesh_dir)
     if config.keypoints is None:
         hand.set_keypoints(automatic_keypoints(hand))
+    hand.source_kind = source.kind
     return hand
+
+
+def hand_record(hand: Hand) -> dict:
+    """What a file records so that later commands find `hand` again: for a hand read from a URDF path or
+    found in a folder of URDFs, {"urdf": resolved path, "urdf_sha256": its sha256}; nothing for hands that are
+    found by name anywhere (GenDexGrasp, built-in, procedural)."""
+    if getattr(hand, "source_kind", None) not in ("file", "folder") or hand.urdf_path is None:
+        return {}
+    path = Path(hand.urdf_path).resolve()
+    return {"urdf": str(path), "urdf_sha256": sha256_file(path)}
+
+
+def hand_reference(name: str, record: dict | None, where: str = "") -> str:
+    """What `load_hand` takes for a hand `name` recorded as `record` (see `hand_record`): its URDF path, after
+    checking that the file is still there and unchanged; the name itself when nothing is recorded."""
+    if not record or not record.get("urdf"):
+        return name
+    path, where = Path(str(record["urdf"])), f"{where}: " if where else ""
+    if not path.is_file():
+        raise AssetError(f"{where}hand '{name}' was recorded from {path}, which is missing")
+    expected = record.get("urdf_sha256")
+    if expected and sha256_file(path) != expected:
+        raise GmppError(f"{where}hand '{name}': {path} changed since it was recorded (sha256 {str(expected)[:12]}..., now different)")
+    return str(path)
 
 
 def list_hands(assets: Path | None = None) -> list[HandSource]:

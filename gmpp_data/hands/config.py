@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 
 from gmpp_data.errors import ConfigError
+from gmpp_data.yaml_files import free_text, load_yaml_file
 
 REST_POSE_RULES = ("mid", "quarter")
 MIMIC_MODES = ("coupled", "independent")
@@ -39,10 +40,6 @@ CONFIG_KEYS = {
     "name", "root_link", "rest_pose", "mesh_frame_fix_rpy", "exclude_links", "thumb_link", "drive_effort",
     "drive_velocity", "joint_limits", "mimic", "keypoints", "notes",
 }
-# Shipped hands whose data lists their URDF's mimic joints as independent coordinates: GenDexGrasp's MultiDex
-# EZGripper (4 joints) and Barrett (8), whose FK ignored <mimic>, and the Franka hand of the embedded grasps (2).
-# Their YAML files do not say `mimic: independent` yet; this keeps their q layout until they do (then delete).
-_INDEPENDENT_MIMIC_BUILTINS = ("ezgripper", "barrett", "franka_hand")
 
 
 @dataclass(frozen=True)
@@ -223,7 +220,7 @@ def config_from_dict(data: dict, source: str) -> HandConfig:
         mimic=data.get("mimic", "coupled"),
         keypoints=keypoints,
         source=source,
-        notes=str(data.get("notes", "")).strip(),
+        notes=free_text(data.get("notes"), f"{source}: notes").strip(),
     )
 
 
@@ -232,11 +229,7 @@ def load_config_file(path: Path) -> HandConfig:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"{path}: hand config file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({str(error).splitlines()[0]})") from None
-    return config_from_dict(data, str(path))
+    return config_from_dict(load_yaml_file(path, "hand config file"), str(path))
 
 
 def builtin_config_names() -> list[str]:
@@ -251,6 +244,4 @@ def builtin_config(name: str) -> HandConfig | None:
     if not entry.is_file():
         return None
     data = yaml.safe_load(entry.read_text())
-    if name in _INDEPENDENT_MIMIC_BUILTINS and isinstance(data, dict):
-        data.setdefault("mimic", "independent")
     return config_from_dict(data, f"builtin:{name}")

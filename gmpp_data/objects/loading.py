@@ -138,9 +138,12 @@ def load_object(name_or_path: str | Path, assets: Path | None = None) -> ObjectA
 
 def list_objects(assets: Path | None = None) -> list[str]:
     """Sorted names of every loadable object: the GenDexGrasp ones under `assets` (those whose mesh file is
-    present), the primitives and the pybullet_data ones (every ``random_<NNN>`` present, less `PYBULLET_BROKEN`)."""
+    present; none when `assets` is a folder of URDFs without `object/`), the primitives and the pybullet_data
+    ones (every ``random_<NNN>`` present, less `PYBULLET_BROKEN`)."""
     names = [f"primitive+{name}" for name in PRIMITIVE_OBJECTS]
     names += [f"pybullet+{name}" for name in _pybullet_names()]
+    if assets is not None and Path(assets).is_dir() and not (Path(assets) / "object").is_dir():
+        return sorted(names)  # a folder of URDFs and meshes: hands, no GenDexGrasp objects
     if assets is not None:
         root = _check_assets(assets, "list_objects")
         for dataset in sorted(p for p in (root / "object").iterdir() if p.is_dir()):

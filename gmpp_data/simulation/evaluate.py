@@ -38,7 +38,7 @@ from gmpp_data.simulation.runner import (
 
 
 def read_jobs(path: Path, assets: Path | None, hands: list[str] | None = None, objects: list[str] | None = None,
-              max_per_pair: int | None = None) -> tuple[list[GraspJob], int]:
+              max_per_pair: int | None = None) -> tuple[list[GraspJob], int, dict[str, str]]:
     """The grasps of a MultiDex file as jobs, validated against the hands and objects they name.
 
     Parameters
@@ -48,14 +48,16 @@ def read_jobs(path: Path, assets: Path | None, hands: list[str] | None = None, o
 
     Returns
     -------
-    (jobs in file order, number of records in the file)
+    (jobs in file order, number of records in the file, hand name -> what load_hand takes: the recorded URDF
+    path of a hand given by path, else the name)
     """
     path = Path(path)
     grasps = read_multidex(path)
+    references = grasps.hand_references()
     known_hands = {}
     for index, name in _first_records(grasps.hand_names):
         try:
-            known_hands[name] = load_hand(name, assets)
+            known_hands[name] = load_hand(references[name], assets)
         except GmppError as error:
             raise GmppError(f"{path}: record {index}: {error}") from None
     for index, name in _first_records(grasps.object_names):
@@ -79,7 +81,7 @@ def read_jobs(path: Path, assets: Path | None, hands: list[str] | None = None, o
         jobs.append(GraspJob(index, hand, obj, tuple(float(v) for v in q)))
     if not jobs:
         raise GmppError(f"{path}: no grasps selected")
-    return jobs, len(grasps)
+    return jobs, len(grasps), references
 
 
 def _first_records(names: list[str]) -> list[tuple[int, str]]:
@@ -95,16 +97,22 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
                         max_per_pair: int | None = None, record_every: int = 0,
                         on_stage: Callable[[str, int], None] | None = None,
                         on_prepared: Callable[[str], None] | None = None,
-                        on_result: Callable[[dict], None] | None = None) -> tuple[dict, list[dict]]:
-    """Test every selected grasp of a MultiDex file under `protocol`.
+                        on_result: Callable[[dict], None] | None = None, ray: str | None = None) -> tuple[dict, list[dict]]:
+    """Test every selected grasp of a MultiDex file under `protocol`, in `workers` processes or, with `ray` (a
+    cluster address), as Ray tasks: the records are the same either way.
 
     Progress callbacks: on_stage(name, total) announces "prepare" (then on_prepared(name) per hand and object
     whose files are built) and "simulate" (then on_result(record) per grasp). Returns (results document,
     records with their private trajectories).
     """
     started, clock = datetime.now(UTC), time.perf_counter()
-    jobs, total_records = read_jobs(path, assets, hands, objects, max_per_pair)
-    settings = RunSettings(protocol, None if assets is None else Path(assets).resolve(), int(seed), int(record_every))
+    jobs, total_records, references = read_jobs(path, assets, hands, objects, max_per_pair)
+    sources = tuple(sorted((name, ref) for name, ref in references.items() if ref != name))
+    settings = RunSettings(protocol, None if assets is None else Path(assets).resolve(), int(seed), int(record_every), hand_sources=sources)
+    if ray:
+        from gmpp_data.parallel import connect
+
+        connect(ray)  # an unreachable cluster fails before any geometry is built
     names = {job.hand for job in jobs} | {job.object for job in jobs}
     if on_stage:
         on_stage("prepare", len(names))
@@ -112,7 +120,7 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
     built = time.perf_counter()
     if on_stage:
         on_stage("simulate", len(jobs))
-    records = run_grasps(jobs, settings, workers, on_result)
+    records = run_grasps(jobs, settings, workers, on_result, ray=ray)
     finished = time.perf_counter()
     inputs = {
         "grasps": {"path": str(Path(path).resolve()), "sha256": sha256_file(Path(path)), "records": total_records,
@@ -129,6 +137,7 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
         "simulate_seconds": round(finished - built, 3),
         "seconds_per_grasp": round((finished - built) / len(jobs), 4),
         "host": socket.gethostname(),
+        **({"ray": ray} if ray else {}),
     }
     q_of = {job.index: np.asarray(job.q) for job in jobs}
     return build_results(protocol, records, q_of, inputs, seed, run), records

@@ -25,9 +25,9 @@ from dataclasses import MISSING, asdict, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 
-import yaml
 
 from gmpp_data.errors import ConfigError
+from gmpp_data.yaml_files import free_text, load_yaml_file, load_yaml_text
 
 PRESETS = ("gendexgrasp", "dro")
 DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
@@ -296,22 +296,15 @@ def parse_override(text: str) -> tuple[str, object]:
     if not sep or "." not in key:
         raise ConfigError(f"override '{text}': expected section.key=value, e.g. push.duration=0.2")
     try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError:
-        raise ConfigError(f"override '{text}': value is not valid YAML") from None
+        return key.strip(), load_yaml_text(value, f"override '{text}'")
+    except ConfigError:
+        raise ConfigError(f"override '{text}': value is not valid YAML (aliases are not accepted)") from None
 
 
 def _read_yaml(path: Path) -> dict:
-    try:
-        if path.stat().st_size > MAX_PROTOCOL_BYTES:
-            raise ConfigError(f"{path}: larger than {MAX_PROTOCOL_BYTES // 1024} KiB, not a protocol file")
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: not valid YAML{where}") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: cannot read protocol file ({type(error).__name__})") from None
+    if Path(path).is_file() and Path(path).stat().st_size > MAX_PROTOCOL_BYTES:
+        raise ConfigError(f"{path}: larger than {MAX_PROTOCOL_BYTES // 1024} KiB, not a protocol file")
+    data = load_yaml_file(path, "protocol file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a protocol file must be a mapping of sections")
     return data
@@ -354,8 +347,8 @@ def _build_protocol(data: dict, source: str, overrides: dict) -> Protocol:
         if not isinstance(value, dict):
             raise ConfigError(f"{source}: section '{section}' must be a mapping")
         sections[section] = _build_section(cls, value, f"{source}: {section}")
-    protocol = Protocol(name=name, version=version, description=str(data.get("description", "")),
-                        reference=str(data.get("reference", "")), source=source, **sections)
+    protocol = Protocol(name=name, version=version, description=free_text(data.get("description"), f"{source}: description"),
+                        reference=free_text(data.get("reference"), f"{source}: reference"), source=source, **sections)
     _check_consistency(protocol, source)
     return protocol
 

@@ -44,6 +44,8 @@ def package_versions() -> dict[str, str | None]:
 
 def hand_inputs(hand, files) -> dict:
     """Provenance of one hand: its source URDF, normalised text, meshes and generated simulation URDF."""
+    from gmpp_data.hands.catalog import hand_record
+
     source = hand.urdf_path
     return {
         "urdf": str(source) if source is not None else None,
@@ -56,6 +58,7 @@ def hand_inputs(hand, files) -> dict:
         "collision_pieces": int(sum(files.pieces.values())),
         "mass": float(sum(files.masses.values())),
         "dof": hand.dof,
+        "reference": hand_record(hand),  # for a hand given by URDF path: where later commands find it
     }
 
 

@@ -17,7 +17,6 @@ so a grasp's record does not depend on the worker count, the order, or the other
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_all_start_methods, get_context
@@ -29,6 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from gmpp_data.hands import load_hand
 from gmpp_data.objects import load_object
+from gmpp_data.parallel import pmap
 from gmpp_data.simulation.controller import closing_plan
 from gmpp_data.simulation.metrics import ObjectInterior, penetration_depth
 from gmpp_data.simulation.protocols import Protocol
@@ -91,7 +91,8 @@ def _json(value):
 
 def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=None, hand_files: HandFiles | None = None,
                    object_asset=None, object_files: ObjectFiles | None = None, interior: ObjectInterior | None = None,
-                   rng: np.random.Generator | None = None, record_every: int = 0, fix_object: bool = False) -> dict:
+                   rng: np.random.Generator | None = None, record_every: int = 0, fix_object: bool = False,
+                   stop_on_failure: bool = False) -> dict:
     """Test one grasp (module docstring) and return its record (plain JSON data; a `Trajectory` under the
     private key ``_trajectory`` when `record_every` > 0).
 
@@ -105,6 +106,8 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
     rng : randomness of the controller and the penetration samples
     record_every : keep every n-th step (and the first and last) in a trajectory; 0 records nothing
     fix_object : weld the object to the world (a test fixture for "a held object passes")
+    stop_on_failure : under a per-window criterion, end at the first failed window (the success is decided; the
+        record then lists only the windows run). For filters that only need the verdict: synthesis.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
     scene.load(protocol, hand, hand_files, object_files, fix_object=fix_object)
@@ -165,6 +168,8 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
         windows.append({"direction": direction, "displacement": _json(displacement), "distance": _json(distance),
                         "passed": _passes(distance, criterion.threshold, criterion.inclusive)})
         position = end
+        if stop_on_failure and criterion.kind == "per_window" and not windows[-1]["passed"]:
+            break
     if trajectory is not None and steps_done[0] % record_every != 0:
         snapshot(len(protocol.push.directions))
     net = position - first
@@ -205,11 +210,17 @@ class RunSettings:
     assets: Path | None
     seed: int
     record_every: int = 0
+    stop_on_failure: bool = False  # simulate_grasp's: the verdict only (synthesis' physics filter)
+    hand_sources: tuple[tuple[str, str], ...] = ()  # (name, URDF path) of hands given by path (hand_reference)
+
+    def hand_source(self, name: str) -> str:
+        """What `load_hand` takes for the hand named `name` in the jobs."""
+        return dict(self.hand_sources).get(name, name)
 
 
 def load_hand_files(name: str, settings: RunSettings):
     """(Hand, HandFiles) of a hand name under the run's protocol (files built or found in the cache)."""
-    hand = load_hand(name, settings.assets)
+    hand = load_hand(settings.hand_source(name), settings.assets)
     return hand, build_hand_urdf(hand, settings.protocol.hand)
 
 
@@ -243,7 +254,7 @@ class _Worker:
         asset, object_files, interior = self.object(job.object)
         record = simulate_grasp(self.scene, self.settings.protocol, np.asarray(job.q, dtype=np.float64), hand,
                                 hand_files, asset, object_files, interior, grasp_seed(self.settings.seed, job.index),
-                                self.settings.record_every)
+                                self.settings.record_every, stop_on_failure=self.settings.stop_on_failure)
         return {"index": job.index, "hand": job.hand, "object": job.object, **record}
 
 
@@ -255,6 +266,8 @@ def _init_worker(settings: RunSettings) -> None:
     import torch
 
     torch.set_num_threads(1)  # workers share the cores; FK batches are small
+    if _WORKER is not None:  # a Ray worker process serves one run after another: one client at a time
+        _WORKER.scene.close()
     _WORKER = _Worker(settings)
 
 
@@ -277,15 +290,17 @@ def prepare_assets(jobs: list[GraspJob], settings: RunSettings, on_item: Callabl
 
 
 def run_grasps(jobs: list[GraspJob], settings: RunSettings, workers: int = 1,
-               on_result: Callable[[dict], None] | None = None) -> list[dict]:
-    """Test every job; records come back in job order whatever the worker count.
+               on_result: Callable[[dict], None] | None = None, ray: str | None = None) -> list[dict]:
+    """Test every job; records come back in job order whatever the worker count or the cluster.
 
     workers = 1 runs in this process; more start that many processes (forked from a fork server, each with its
-    own DIRECT pybullet client). `on_result` is called with each record as it completes (for progress bars)."""
+    own DIRECT pybullet client); `ray` (a cluster address, gmpp_data.parallel) runs one Ray task per grasp
+    instead, each worker process keeping its own client as a local worker does. `on_result` is called with
+    each record as it completes (for progress bars)."""
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
     records: dict[int, dict] = {}
-    if workers == 1 or len(jobs) <= 1:
+    if not ray and (workers == 1 or len(jobs) <= 1):
         worker = _Worker(settings)
         try:
             for job in jobs:
@@ -295,23 +310,16 @@ def run_grasps(jobs: list[GraspJob], settings: RunSettings, workers: int = 1,
         finally:
             worker.scene.close()
     else:
-        context = _worker_context()
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context, initializer=_init_worker,
-                                 initargs=(settings,)) as pool:
-            futures = [pool.submit(_run_in_worker, job) for job in jobs]
-            try:
-                for future in as_completed(futures):
-                    record = future.result()
-                    records[record["index"]] = record
-                    if on_result:
-                        on_result(record)
-            except BrokenProcessPool as error:
-                raise RuntimeError("a simulation worker process died (a pybullet crash, or a calling script without "
-                                   "`if __name__ == '__main__':`); run with one worker to see its error") from error
-            except BaseException:
-                for future in futures:
-                    future.cancel()
-                raise
+        tasks = pmap(_run_in_worker, [(job,) for job in jobs], workers, ray, initializer=_init_worker, initargs=(settings,),
+                     context=None if ray else _worker_context())
+        try:
+            for _, record in tasks:
+                records[record["index"]] = record
+                if on_result:
+                    on_result(record)
+        except BrokenProcessPool as error:
+            raise RuntimeError("a simulation worker process died (a pybullet crash, or a calling script without "
+                               "`if __name__ == '__main__':`); run with one worker to see its error") from error
     return [records[job.index] for job in jobs]
 
 

@@ -24,6 +24,7 @@ import torch
 from gmpp_data.errors import GmppError
 from gmpp_data.geometry.sampling import farthest_point_sampling
 from gmpp_data.hands import load_hand
+from gmpp_data.hands.catalog import hand_record
 from gmpp_data.multidex import write_multidex
 from gmpp_data.objects import load_object
 from gmpp_data.objects.sdf import object_sdf
@@ -65,6 +66,7 @@ class SimulationFilter:
     protocol: str
     assets: Path | None = None
     seeds: int = 1
+    source: str | None = None  # the URDF path of a hand given by path (its name finds nothing)
 
     def __call__(self, object_name: str, q: np.ndarray, seed: int) -> np.ndarray:
         from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
@@ -74,7 +76,8 @@ class SimulationFilter:
             rows = np.flatnonzero(passed)
             if not len(rows):
                 break
-            settings = RunSettings(load_protocol(self.protocol), self.assets, int(seed) + offset)
+            sources = ((self.hand, self.source),) if self.source and self.source != self.hand else ()
+            settings = RunSettings(load_protocol(self.protocol), self.assets, int(seed) + offset, stop_on_failure=True, hand_sources=sources)
             jobs = [GraspJob(int(i), self.hand, object_name, tuple(float(v) for v in q[i])) for i in rows]
             passed[rows] = [record["success"] for record in run_grasps(jobs, settings, workers=1)]
         return passed
@@ -153,12 +156,15 @@ def synthesize(
     config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
     max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1, physics_seeds: int = 2,
     on_object: Callable[[ObjectResult, bool], None] | None = None, pool: int = 1, give_up: int | None = None,
+    ray: str | None = None,
 ) -> dict:
     """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
     those that pass `protocol` (a `gmpp simulate` preset or file; None: geometry only) under `physics_seeds`
     seeds, write `<out>/<hand>/<hand>.pt`. With `pool` > 1 each object's kept grasps are the most spread in
     joint space of up to `pool * per_object` that pass (more batches, more diversity). `give_up`: see
-    `synthesize_object`. Returns a summary."""
+    `synthesize_object`. `ray`: a Ray cluster address (gmpp_data.parallel); the objects run there as tasks
+    instead of in `workers` processes, with the same parts and file (the address is not part of the resume key).
+    Returns a summary."""
     if physics_seeds < 1:
         raise GmppError(f"physics_seeds must be at least 1, got {physics_seeds}")
     if pool < 1:
@@ -172,11 +178,16 @@ def synthesize(
         from gmpp_data.simulation import load_protocol
 
         load_protocol(protocol)  # an unknown protocol fails before any work
+    if ray:
+        from gmpp_data.parallel import connect
+
+        connect(ray)  # an unreachable cluster fails before anything is written
     folder = Path(out) / hand.name
     parts = folder / "parts"
     parts.mkdir(parents=True, exist_ok=True)
     key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool, give_up)
-    physics = SimulationFilter(hand.name, protocol, assets, physics_seeds) if protocol is not None else None
+    source = hand_record(hand).get("urdf")
+    physics = SimulationFilter(hand.name, protocol, assets, physics_seeds, source) if protocol is not None else None
     results: dict[str, ObjectResult] = {}
     todo = []
     for name in objects:
@@ -188,7 +199,7 @@ def synthesize(
         else:
             todo.append(name)
     arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) for name in todo]
-    for result in _map(_synthesize_one, arguments, workers):
+    for result in _map(_synthesize_one, arguments, workers, ray):
         atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
         results[result.object] = result
         if on_object:
@@ -196,7 +207,7 @@ def synthesize(
     ordered = [results[name] for name in objects]
     q = np.concatenate([r.q for r in ordered]) if ordered else np.zeros((0, hand.q_dim))
     names = [r.object for r in ordered for _ in range(len(r.q))]
-    path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names))
+    path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names), hand_records={hand.name: hand_record(hand)})
     tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
         "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "pool": pool, "objects": {r.object: len(r.q) for r in ordered},
@@ -216,18 +227,13 @@ def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, ph
                              pool=pool, give_up=give_up)
 
 
-def _map(function, arguments: list[tuple], workers: int):
-    """function(*args) for each, in this process or over `workers` processes; results as they finish."""
-    if workers <= 1 or len(arguments) <= 1:
-        for args in arguments:
-            yield function(*args)
-        return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-    from multiprocessing import get_context
+def _map(function, arguments: list[tuple], workers: int, ray: str | None = None):
+    """function(*args) for each, in this process, over `workers` spawned processes or as Ray tasks; results as
+    they finish. A failed object does not stop the others: their parts are written, then its error is raised."""
+    from gmpp_data.parallel import pmap
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(arguments)), mp_context=get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(function, *args) for args in arguments]):
-            yield future.result()
+    for _, result in pmap(function, arguments, workers, ray):
+        yield result
 
 
 def _read_part(path: Path, key: str) -> ObjectResult | None:

@@ -76,8 +76,10 @@ def read_grasps(path: Path, assets: Path | None = None, hand: str | None = None,
     if not selected:
         raise GmppError(f"{path}: grasp {grasp} is not a grasp of the --hand / --object asked for")
     hands, objects = {}, {}
+    references = grasps.hand_references()
     for i in selected:
-        for name, table, load in ((grasps.hand_names[i], hands, load_hand), (grasps.object_names[i], objects, load_object)):
+        load_by_reference = lambda name, assets: load_hand(references[name], assets)  # noqa: E731
+        for name, table, load in ((grasps.hand_names[i], hands, load_by_reference), (grasps.object_names[i], objects, load_object)):
             if name not in table:
                 try:
                     table[name] = load(name, assets)

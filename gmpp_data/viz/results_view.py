@@ -244,6 +244,7 @@ def _read_trajectories(data: ResultsData, trajectory_file: Path) -> None:
 def _load_assets(data: ResultsData, assets: Path | None) -> None:
     """The hands and object meshes of the grasps; the trajectories' link order must be the hand's."""
     from gmpp_data.hands import load_hand
+    from gmpp_data.hands.catalog import hand_reference
     from gmpp_data.objects import load_object
 
     recorded = data.results.get("inputs", {}).get("assets")
@@ -252,7 +253,8 @@ def _load_assets(data: ResultsData, assets: Path | None) -> None:
     for replay in data.grasps:
         hand_name, object_name = replay.record["hand"], replay.record["object"]
         if hand_name not in data.hands:
-            data.hands[hand_name] = load_hand(hand_name, assets)
+            entry = data.results.get("inputs", {}).get("hands", {}).get(hand_name, {})
+            data.hands[hand_name] = load_hand(hand_reference(hand_name, entry.get("reference"), str(data.path)), assets)
             links = data.trajectory_links.get(hand_name)
             if links is not None and links != data.hands[hand_name].link_names:
                 raise GmppError(f"{data.path}: the trajectories' links of '{hand_name}' are not the hand's links "

@@ -81,9 +81,10 @@ def merge_methods(methods: Sequence[Method]) -> list[Method]:
 
 def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: str, generation: GenerationConfig, seeds: Sequence[int],
              out: Path, workers: int = 1, on_stage: Callable[[str], None] | None = None,
-             on_grasp: Callable[[], None] | None = None, about: dict | None = None) -> dict:
+             on_grasp: Callable[[], None] | None = None, about: dict | None = None, ray: str | None = None) -> dict:
     """Run every method under every seed and write `out/report.json` (with `about`, e.g. the experiment that
-    asked for it); returns the report."""
+    asked for it); returns the report. Generation (one task per hand) and simulation (one per grasp) run over
+    `workers` processes, or as Ray tasks on the cluster at `ray` (gmpp_data.parallel): same report."""
     from gmpp_data.paths import atomic_write
     from gmpp_data.simulation import load_protocol
 
@@ -94,6 +95,10 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
     if not seeds:
         raise GmppError("at least one seed")
     protocol_spec = load_protocol(protocol)
+    if ray:
+        from gmpp_data.parallel import connect
+
+        connect(ray)  # an unreachable cluster fails before anything is generated
     out = Path(out)
     rows = []
     for method in methods:
@@ -101,7 +106,7 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
         for seed in seeds:
             if on_stage:
                 on_stage(f"{method.label} seed {seed}")
-            per_seed.append(_run_one(method, inputs, assets, protocol, protocol_spec, with_seed(generation, seed), seed, out, workers, on_grasp))
+            per_seed.append(_run_one(method, inputs, assets, protocol, protocol_spec, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
         rows.append(_method_row(method, per_seed))
     report = {
         "format": REPORT_FORMAT, "protocol": protocol_spec.name, "protocol_sha256": protocol_spec.sha256,
@@ -145,7 +150,7 @@ def _source_identity(source) -> object:
 
 
 def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, generation: GenerationConfig, seed: int, out: Path,
-             workers: int, on_grasp) -> dict:
+             workers: int, on_grasp, ray: str | None = None) -> dict:
     """Generate and simulate one (method, seed); resumes from a matching finished run."""
     from gmpp_data.paths import atomic_write
     from gmpp_data.simulation import evaluate_grasp_file
@@ -158,11 +163,15 @@ def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, gener
         record = json.loads(done.read_text())
         if record.get("key") == key:
             return record["summary"]
-    generated = [generate_grasps(source, hand, method.objects, inputs, generation, assets) for hand, source in method.sources.items()]
+    from gmpp_data.parallel import pmap
+
+    tasks = [(source, hand, method.objects, inputs, generation, assets) for hand, source in method.sources.items()]
+    blocks = dict(pmap(generate_grasps, tasks, workers, ray, initializer=_one_torch_thread))
+    generated = [blocks[index] for index in range(len(tasks))]
     grasps = folder / "grasps.pt"
     write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
     results, _ = evaluate_grasp_file(grasps, assets, protocol_spec, seed=seed, workers=workers,
-                                     on_result=(lambda record: on_grasp()) if on_grasp else None)
+                                     on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
     write_results(folder / "results.json", results)
     summary = {"seed": seed, "hands": {}}
     for block in generated:
@@ -175,6 +184,13 @@ def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, gener
         }
     atomic_write(done, (json.dumps({"key": key, "summary": summary}, indent=1) + "\n").encode())
     return summary
+
+
+def _one_torch_thread() -> None:
+    """Generation workers share the cores (the grasps do not depend on the thread count)."""
+    import torch
+
+    torch.set_num_threads(1)
 
 
 def _method_row(method: Method, per_seed: list[dict]) -> dict:

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
-import yaml
 
 from gmpp_data.errors import GmppError
+from gmpp_data.yaml_files import load_yaml_file
 from gmpp_models.evaluation.run import label_folder
 
 RECIPES = Path(__file__).parent / "recipes"
@@ -58,10 +58,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     path = RECIPES / f"{name_or_path}.yaml" if str(name_or_path) in list_recipes() else Path(name_or_path)
     if not path.is_file():
         raise GmppError(f"unknown experiment '{name_or_path}' (recipes: {', '.join(list_recipes())}; or a YAML file)")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as error:
-        raise GmppError(f"{path}: unreadable recipe ({str(error).splitlines()[0]})") from None
+    raw = load_yaml_file(path, "recipe")
     known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales"}
     if not isinstance(raw, dict) or set(raw) - known or not {"name", "split", "hands", "rows"} <= set(raw):
         raise GmppError(f"{path}: a recipe needs name, split, hands and rows (and may have {', '.join(sorted(known - {'name', 'split', 'hands', 'rows'}))})")

@@ -91,6 +91,18 @@ class DatasetInputs:
     def hand(self, name: str) -> dict:
         return self._read("hands", name, STATIC_HAND_KEYS, self.hands)
 
+    def hand_reference(self, name: str) -> str:
+        """What `load_hand` takes for a stored hand: the URDF path the dataset recorded for a hand given by path
+        (checked against its sha256), else the name."""
+        from gmpp_data.dataset import open_dataset
+        from gmpp_data.hands.catalog import hand_reference
+
+        if name not in self.hands:
+            return name
+        with open_dataset(self.path) as file:
+            record = file[f"hands/{name}"].attrs.get("reference")
+        return hand_reference(name, json.loads(record) if record else None, str(self.path))
+
     def object(self, name: str) -> dict:
         return self._read("objects", name, STATIC_OBJECT_KEYS, self.objects)
 
@@ -136,6 +148,9 @@ class AssetInputs:
 
         arrays = hand_data(load_hand(name, self.assets), self._preprocess).arrays
         return {key: arrays[key] for key in STATIC_HAND_KEYS}
+
+    def hand_reference(self, name: str) -> str:
+        return name  # a name or a URDF path, as given
 
     def object(self, name: str) -> dict:
         from gmpp_data.dataset.build import object_data
@@ -214,6 +229,7 @@ class GeneratedGrasps:
     source: str
     config: GenerationConfig
     timing: dict
+    reference: dict = field(default_factory=dict)  # hand_record(hand): where later commands find a hand given by path
 
     def __len__(self) -> int:
         return len(self.q)
@@ -247,6 +263,7 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     meshes (IK's hand model and the "gmpp" preset's signed distance grid).
     """
     from gmpp_data.hands import load_hand
+    from gmpp_data.hands.catalog import hand_record
     from gmpp_data.objects import load_object
     from gmpp_data.objects.sdf import object_sdf
 
@@ -255,7 +272,7 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
         raise GmppError(f"unknown contact source '{source}' (a model, or one of {', '.join(BASELINES)})")
     if not object_names:
         raise GmppError("no objects to generate grasps for")
-    hand = load_hand(hand_name, assets)
+    hand = load_hand(inputs.hand_reference(hand_name), assets)
     hand_arrays = inputs.hand(hand_name)
     num_keypoints = len(hand.keypoints)
     rng = np.random.default_rng(config.seed)
@@ -296,8 +313,8 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
         raise GmppError(f"{source}: no grasps of {hand_name} on any of {', '.join(object_names)}")
     stacked = {k: np.concatenate(v) for k, v in rows.items() if k != "objects"}
     label = source if is_baseline else (getattr(source, "variant", None) or type(source).__name__)
-    return GeneratedGrasps(hand_name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
-                           stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing)
+    return GeneratedGrasps(hand.name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
+                           stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing, hand_record(hand))
 
 
 def best_candidates(result, weights: np.ndarray, candidates: int) -> np.ndarray:
@@ -339,7 +356,7 @@ def write_generated(path: Path, generated: Sequence[GeneratedGrasps], provenance
         "config": [dict(block.config.to_dict(), hand=block.hand, source=block.source) for block in generated],
         "summary": [block.summary() for block in generated], "grasps": grasps,
     }
-    write_multidex(path, q, objects, hands)
+    write_multidex(path, q, objects, hands, hand_records={block.hand: block.reference for block in generated})
     atomic_write(sidecar_path(path), (json.dumps(document, indent=1) + "\n").encode())
     return document
 

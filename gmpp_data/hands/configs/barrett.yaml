@@ -1,5 +1,7 @@
 name: barrett
 rest_pose: mid
+# GenDexGrasp's kinematics ignored the distal <mimic> joints, so MultiDex lists all eight as coordinates: keep that layout (q = 9 + every listed joint).
+mimic: independent
 notes: MultiDex Barrett hand (barrett_adagrasp/model.urdf), 8 DoF; finger 3 (bh_j31 fixed) opposes fingers 1 and 2.
 # Slots by role (docs/hands.md): thumb tip, index tip, palm, thumb and index middle phalanges, the third tip. Finger 3 (fixed knuckle) is the thumb.
 keypoints:

@@ -1,5 +1,7 @@
 name: ezgripper
 rest_pose: mid
+# GenDexGrasp's kinematics ignored the second finger's <mimic> joints, so MultiDex lists them as coordinates: keep that layout (q = 9 + every listed joint).
+mimic: independent
 # base_link is a visual-only 0.42 m x r 0.02 m cylinder behind the palm (no collision); sampled, it would take
 # most of the cloud. DRO-Grasp drops it too.
 exclude_links: [base_link]
