@@ -1,8 +1,8 @@
 """Grasp synthesis throughput on the real hands: grasps kept after the physics filter per CPU-minute, for the
-synthesis path of the previous release (400 annealing steps; per-point indexed link frames and every self-pair
-measured in the energy; every push window simulated) against today's defaults (200 steps; one-hot frame
-products, only self-pairs within the margin measured; the filter stops a per-window test at its first failed
-window), in this process, with the same seeds. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
+synthesis path of the previous release (per-point indexed link frames and every self-pair measured in the
+energy; every push window simulated) against today's defaults (one-hot frame products, only self-pairs within
+the margin measured; the filter stops a per-window test at its first failed window), in this process, with the
+same seeds and the same 400 annealing steps. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
 so the two annealings drift apart and the kept counts differ a little: the ratio is of kept grasps per CPU-minute.
 
     GMPP_ASSETS=../shared/assets/gendexgrasp/data python benchmarks/bench_synthesize.py
@@ -76,7 +76,7 @@ def previous_release():
         optimizer.grasp_energy, runner.simulate_grasp = saved_energy, saved_simulate
 
 
-PREVIOUS_ITERATIONS = 400  # the previous release's default (SynthesisConfig.iterations)
+PREVIOUS_ITERATIONS = 400  # the previous release's default, as today's (SynthesisConfig.iterations)
 
 
 def one_object(hand, object_name, assets, batches: int, seed: int, iterations: int = SynthesisConfig.iterations) -> tuple[int, float]:

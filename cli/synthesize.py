@@ -41,7 +41,7 @@ def synthesize(
     ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Same seed, same output file."),
     restarts: int = typer.Option(32, "--restarts", min=1, help="Grasps optimised together per batch."),
-    iterations: int = typer.Option(200, "--iterations", min=1, help="Annealing steps per batch."),
+    iterations: int = typer.Option(400, "--iterations", min=1, help="Annealing steps per batch."),
     max_batches: int = typer.Option(8, "--max-batches", min=1, help="Batches tried per object before giving up."),
     physics_seeds: int = typer.Option(2, "--physics-seeds", min=1, help="Keep a grasp only if it passes the protocol under this many simulator seeds."),
     open_fraction: str = typer.Option("0.1,0.5", "--open-fraction", help="LOW,HIGH: each joint starts at lower + U(LOW, HIGH) x its range (wider: more diverse grasps)."),

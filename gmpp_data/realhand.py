@@ -47,7 +47,7 @@ RECIPE = {
     "physics_seeds": 2,  # single-seed survivors of Robotiq-3F re-simulated at 87.5 %, two-seed ones at 95 %
     "seed": 0,
     "restarts": 32,
-    "iterations": 200,  # as many geometric passes per try as 400 on EZGripper and Shadow, in half the time (docs/synthesis.md)
+    "iterations": 400,  # 200 halved the geometric passes per try on Barrett and the alarm clock: pairs ran out of batches
     "open_fraction": [0.1, 0.5],  # the library default: 0-90 % starts drop Robotiq and Shadow under 90 % re-simulation
     "pool": 1,
     "max_batches": 8,

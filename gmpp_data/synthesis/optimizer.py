@@ -29,8 +29,7 @@ from gmpp_data.synthesis.energy import EnergyWeights, HandGeometry, grasp_energy
 class SynthesisConfig:
     """Args:
     restarts: grasps optimised together (one batch).
-    iterations: annealing steps (200: as many geometric passes per try as 400 gave on EZGripper and Shadow, in
-        half the CPU time; benchmarks/bench_synthesize.py).
+    iterations: annealing steps.
     contacts: contact points per grasp.
     step_size, final_step_size: RMSProp step (m or rad per step), decayed geometrically from the first to the
         second over the run.
@@ -46,7 +45,7 @@ class SynthesisConfig:
     """
 
     restarts: int = 32
-    iterations: int = 200
+    iterations: int = 400
     contacts: int = 4
     step_size: float = 0.005
     final_step_size: float = 0.001
