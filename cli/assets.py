@@ -105,6 +105,10 @@ def check(
     console.print(f"point cloud: {cloud['points']} points over {len(cloud['links_sampled'])} links, extent {cloud['extent_m']} m")
     console.print("[bold]derived configuration[/] (save as YAML and pass with --config to change it):")
     console.print(yaml.safe_dump(report["config"], sort_keys=False, default_flow_style=None), highlight=False)
+    if report["dof"] == 0:
+        console.print("[yellow]note[/]: the hand has no movable joint (one link, or only fixed joints): synthesize, generate and eval "
+                      "need at least one revolute, continuous or prismatic joint", highlight=False)
+        return
     console.print("[green]ok[/]: the hand is usable by every gmpp stage")
 
 

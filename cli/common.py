@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import sys
+import threading
+import time
 
+import rich.progress
 import typer
 from rich.console import Console
 
@@ -26,7 +30,12 @@ def handles_errors(command):
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
         try:
-            return command(*args, **kwargs)
+            with contextlib.ExitStack() as outputs:  # the locks claim_output takes, released when the command ends
+                _claimed.append(outputs)
+                try:
+                    return command(*args, **kwargs)
+                finally:
+                    _claimed.pop()
         except GmppError as error:
             print_error(str(error))
             raise typer.Exit(2) from None
@@ -36,6 +45,100 @@ def handles_errors(command):
 
     return wrapper
 
+
+class Progress(rich.progress.Progress):
+    """rich's progress display on a terminal. Without one (a log file, a pipe, CI), where rich would print nothing
+    until the end, the same rows as plain lines: one when a stage (task) is added, one when it finishes, and in
+    between one per 10 % of its total (at most one per `MIN_GAP` seconds) and at least one every `LINE_SECONDS`
+    (from a timer, so a slow stage still shows it is alive). A reset task (training's per-epoch steps) starts
+    over silently. Every command builds its progress display with this class."""
+
+    LINE_SECONDS = 30.0
+    MIN_GAP = 5.0
+
+    def __init__(self, *columns, **kwargs):
+        super().__init__(*columns, **kwargs)
+        self.lines = not self.disable and not self.console.is_terminal
+        if self.lines:
+            self.disable = True  # no live display; the lines below instead
+        self._printed: dict = {}  # task id -> (time, tenth of the total, finished) of its last line
+        self._stop = threading.Event()
+        self._timer: threading.Thread | None = None
+
+    def start(self) -> None:
+        super().start()
+        if self.lines and self._timer is None:
+            self._stop.clear()
+            self._timer = threading.Thread(target=self._tick, name="gmpp-progress-lines", daemon=True)
+            self._timer.start()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._stop.set()
+            self._timer.join()
+            self._timer = None
+        super().stop()
+
+    def add_task(self, description, *args, **kwargs):
+        task_id = super().add_task(description, *args, **kwargs)
+        self._line(task_id, force=True)
+        return task_id
+
+    def reset(self, task_id, **kwargs) -> None:
+        super().reset(task_id, **kwargs)
+        with self._lock:
+            self._printed[task_id] = (time.monotonic(), 0, False)
+
+    def update(self, task_id, **kwargs) -> None:
+        super().update(task_id, **kwargs)
+        self._line(task_id)
+
+    def advance(self, task_id, advance: float = 1) -> None:
+        super().advance(task_id, advance)
+        self._line(task_id)
+
+    def _tick(self) -> None:
+        while not self._stop.wait(min(self.LINE_SECONDS, 5.0)):
+            for task_id in list(self._tasks):
+                self._line(task_id, quiet_for=self.LINE_SECONDS)
+
+    def _line(self, task_id, force: bool = False, quiet_for: float | None = None) -> None:
+        if not self.lines:
+            return
+        with self._lock:
+            task = self._tasks[task_id]
+            if not task.visible:
+                return
+            now = time.monotonic()
+            tenth = int(10 * task.completed / task.total) if task.total else -1
+            finished = bool(task.total) and task.completed >= task.total
+            last = self._printed.get(task_id)
+            if not force and last is not None:
+                last_time, last_tenth, last_finished = last
+                if quiet_for is not None:
+                    if finished or now - last_time < quiet_for:
+                        return
+                elif last_finished or not (finished or now - last_time >= self.LINE_SECONDS
+                                           or (tenth > last_tenth and now - last_time >= self.MIN_GAP)):
+                    return
+            self._printed[task_id] = (now, tenth, finished)
+            self.console.print(self.make_tasks_table([task]))
+            self.console.file.flush()
+
+
+_claimed: list[contextlib.ExitStack] = []
+
+
+def claim_output(path, overwrite: bool = False, resumable: bool = False):
+    """Check and lock the command's output `path` for the rest of the command, before any work: the one writer
+    policy of gmpp_data.outputs.prepare_output (unwritable folder, existing output without --overwrite, or
+    another command's lock: a one-line error). Call it inside a `handles_errors` command."""
+    from gmpp_data.outputs import prepare_output
+
+    return _claimed[-1].enter_context(prepare_output(path, overwrite=overwrite, resumable=resumable))
+
+
+OVERWRITE_HELP = "Replace an existing output (without it an existing output is refused)."
 
 RAY_HELP = ("Run the tasks on a Ray cluster instead of --workers processes, same output: auto (the cluster this machine "
             "joined, or $RAY_ADDRESS), HOST:PORT of the head, or ray://HOST:10001 (docs/cluster.md).")

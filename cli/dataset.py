@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TaskProgressColumn, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import console, error_console, handles_errors, print_json, split_names
+from cli.common import Progress, console, error_console, handles_errors, print_json, split_names
 
 
 @handles_errors

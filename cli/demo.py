@@ -14,7 +14,7 @@ from typing import Optional
 
 import typer
 
-from cli.common import console, handles_errors
+from cli.common import claim_output, console, handles_errors
 from cli.experiment import print_report, train_progress
 
 
@@ -27,6 +27,8 @@ def demo(
 ):
     """Preprocess -> train (each hand held out) -> generate -> simulate on the embedded default; print the table."""
     from gmpp_models.experiments.demo import run_demo
+
+    claim_output(out, resumable=True)  # run again to resume
 
     progress, new_callbacks = train_progress()
     with progress:

@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from cli.common import console, handles_errors, print_json
+from cli.common import Progress, claim_output, console, handles_errors, print_json
 
 app = typer.Typer(help="The paper's comparisons as recipes: train every row, evaluate, write the table.", no_args_is_help=True)
 
@@ -104,6 +104,7 @@ def run(
     from gmpp_models.experiments import load_recipe, run_experiment
 
     recipe = load_recipe(name)
+    claim_output(out, resumable=True)  # run again to resume
     progress, new_callbacks = train_progress()
     with progress:
         grasps = progress.add_task("simulate", total=None, item="")

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import RAY_HELP, console, handles_errors, print_json, split_names
+from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
 
 RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
@@ -59,6 +59,7 @@ def generate(
     temperature: float = typer.Option(1.0, "--temperature", help="Sampling temperature (with --sample)."),
     seed: int = typer.Option(0, "--seed", help="Seeds sampling, the random baseline and IK restarts."),
     json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
 ):
     """Predict contacts for a hand on objects, solve IK, write MultiDex-format grasps."""
     from gmpp_models.generation.generate import generate_grasps, load_source, write_generated
@@ -68,6 +69,11 @@ def generate(
         raise GmppError("--objects names no object")
     if out.suffix != ".pt":
         raise GmppError(f"--out must be a .pt file, got {out}")
+    from gmpp_data.outputs import check_output
+    from gmpp_models.generation.generate import sidecar_path
+
+    claim_output(out, overwrite=overwrite)
+    check_output(sidecar_path(out), overwrite=overwrite)
     config = _generation_config(ranks, ik, iterations, initial_poses, sample, temperature, seed, candidates)
     source, inputs = load_source(model, data, assets)
     with _progress() as progress:
@@ -136,6 +142,7 @@ def evaluate(
         for name in baselines:
             methods.append(Method.baseline(name, hands or sorted({h for m in methods for h in m.hands}), object_names or methods[0].objects))
     config = _generation_config(ranks, ik, iterations, initial_poses, False, 1.0, 0, candidates)
+    claim_output(out, resumable=True)  # finished (method, seed) runs in it are reused
     total = seeds * sum(len(m.hands) * len(m.objects) * len(config.ranks) for m in methods)
     with _progress() as progress:
         task = progress.add_task("evaluate", total=total, item="")

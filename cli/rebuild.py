@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 
-from cli.common import console, error_console, handles_errors, split_names
+from cli.common import Progress, claim_output, console, error_console, handles_errors, split_names
 from gmpp_data.errors import GmppError
 
 
@@ -33,6 +33,7 @@ def rebuild(
     if name == "realhand" and assets is None:
         raise GmppError("gmpp rebuild realhand needs --assets (a GenDexGrasp data folder)")
     selected = split_names(hands) or None
+    claim_output(out or (embedded.EMBEDDED_GRASPS if name == "embedded" else realhand.REALHAND_GRASPS), resumable=True)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[last]}"))
     with Progress(*columns, console=console) as progress:
         task = progress.add_task(name, total=None, last="")

@@ -18,14 +18,13 @@ import typer
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
-    Progress,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
 from rich.table import Table
 
-from cli.common import RAY_HELP, console, error_console, handles_errors, print_json
+from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, error_console, handles_errors, print_json
 
 
 @handles_errors
@@ -45,6 +44,7 @@ def simulate(
     record_every: int = typer.Option(8, "--record-every", min=1, help="Keep every N-th physics step in the trajectories."),
     fixed_root: bool = typer.Option(False, "--fixed-root", help="Weld the hand root instead of driving 6 virtual joints (same as --set hand.root=fixed; faster, a deviation)."),
     json: bool = typer.Option(False, "--json", help="Print the summary as JSON instead of tables."),
+    overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
 ):
     """Test every grasp of a MultiDex file in pybullet and write success rates, diversity and per-grasp traces.
 
@@ -64,7 +64,11 @@ def simulate(
         write_results,
         write_trajectories,
     )
+    from gmpp_data.outputs import check_output
 
+    claim_output(out, overwrite=overwrite)
+    if record_trajectories:
+        check_output(trajectory_path(out), overwrite=overwrite)
     changes = dict(parse_override(text) for text in overrides or ())
     if fixed_root:
         changes["hand.root"] = "fixed"  # recorded with the protocol's parameters like any override

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from cli.common import RAY_HELP, console, error_console, handles_errors, split_names
+from cli.common import RAY_HELP, Progress, console, error_console, handles_errors, split_names
 from gmpp_data.errors import GmppError
 
 

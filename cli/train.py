@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import console, error_console, handles_errors
+from cli.common import Progress, claim_output, console, error_console, handles_errors
 from gmpp_data.errors import GmppError
 
 
@@ -106,6 +106,8 @@ def train(
     )
     config.command = _command_line(config)
     main_process = int(os.environ.get("RANK", "0")) == 0
+    if main_process:  # one lock per run, taken by rank 0 (the run itself refuses a finished run without --resume)
+        claim_output(out, resumable=True)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
     progress = Progress(*columns, console=console, disable=not main_process)
     tasks: dict = {}

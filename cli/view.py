@@ -15,7 +15,7 @@ from typing import Optional
 
 import typer
 
-from cli.common import console, handles_errors
+from cli.common import OVERWRITE_HELP, claim_output, console, handles_errors
 from gmpp_data.errors import GmppError
 
 KINDS = {".h5": "dataset", ".hdf5": "dataset", ".json": "results", ".pt": "grasps"}
@@ -32,6 +32,7 @@ def view(
     web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 (only) instead of opening the native viewer."),
     port: Optional[int] = typer.Option(None, "--port", help="With --web: the web viewer's port (default 9090; its data on port + 1). Native viewer: its port (default 9876)."),
     headless: bool = typer.Option(False, "--headless", help="Open no viewer: save to --save or <input stem>.rrd (the default without a display)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --save file (without it an existing one is refused)."),
 ):
     """Show a dataset pair, simulation results or grasps in rerun: the native viewer, the web viewer, or an .rrd.
 
@@ -59,6 +60,8 @@ def view(
         raise GmppError(f"{path}: file not found")
     if grasp is not None and grasp < 0:
         raise GmppError(f"--grasp {grasp}: grasp indices start at 0")
+    if save is not None and save.suffix == ".rrd":  # other names get choose_output's error
+        claim_output(save, overwrite=overwrite)
     if kind == "dataset":
         if assets is not None:
             console.print("note: --assets is not needed for a dataset (it stores its meshes)", highlight=False)

@@ -13,6 +13,10 @@ without it. Ray tasks run with the caller's working directory (when it exists on
 mean the same there) and the caller's ``GMPP_*`` environment variables (the cache, the zoo); every node needs
 gmpp installed and the assets at the same paths. A task whose worker process or node dies is retried
 (`RAY_RETRIES`); an exception raised by the task itself is not.
+
+Local worker processes end with the process that started them (`end_with_parent`): a killed command leaves no
+workers behind that would go on computing and write broken-pipe warnings into the next run's output. Every
+process pool in gmpp starts its workers through `worker_initializer` (a single Process calls `end_with_parent`).
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import threading
+import time
 import uuid
 from typing import Callable, Iterable, Iterator
 
@@ -144,10 +150,60 @@ def pmap(function: Callable, arguments: Iterable[tuple], workers: int = 1, ray: 
         yield from _process_map(function, arguments, workers, initializer, initargs, context)
 
 
+PARENT_POLL_SECONDS = 0.5
+
+
+def end_with_parent(owner_pid: int, interval: float = PARENT_POLL_SECONDS) -> None:
+    """Make this worker process end (os._exit: no cleanup, nothing written to closed pipes) within `interval`
+    seconds of its parent's death, from a daemon thread that watches the parent: POSIX re-parents an orphan (to
+    init or a subreaper), so the worker ends when its parent process id changes or that process is gone (on
+    Windows nothing is watched). `owner_pid` is the command that built the pool: when it is
+    already gone, the worker ends at once. (The parent is the owner, or the fork server the owner started,
+    which ends with it.) A thread rather than Linux's prctl(PR_SET_PDEATHSIG): that signal follows the *thread*
+    that started the worker, so it would also end workers started from a thread that has finished, and it
+    exists on Linux only."""
+    if not _alive(owner_pid):
+        os._exit(1)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(interval)
+            if os.getppid() != parent or not _alive(parent):
+                os._exit(1)
+
+    threading.Thread(target=watch, name="gmpp-end-with-parent", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    if os.name == "nt":
+        return True  # os.kill(pid, 0) would terminate the process there
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _start_worker(owner_pid: int, initializer: Callable | None, initargs: tuple) -> None:
+    end_with_parent(owner_pid)
+    if initializer is not None:
+        initializer(*initargs)
+
+
+def worker_initializer(initializer: Callable | None = None, initargs: tuple = ()) -> tuple[Callable, tuple]:
+    """`(initializer, initargs)` for a process pool (multiprocessing.Pool, ProcessPoolExecutor) whose workers
+    end with this process (`end_with_parent`), then run `initializer(*initargs)` as before."""
+    return _start_worker, (os.getpid(), initializer, tuple(initargs))
+
+
 def _process_map(function, arguments, workers, initializer, initargs, context):
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
 
+    initializer, initargs = worker_initializer(initializer, initargs)
     pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), mp_context=context or get_context("spawn"),
                                initializer=initializer, initargs=initargs)
     errors = []

@@ -33,6 +33,8 @@ from gmpp_data.hands.kinematics import HandKinematics
 from gmpp_data.morphology import FEATURE_NAMES, S_M, morphology_graph
 from gmpp_data.multidex import load_pt, read_multidex
 from gmpp_data.objects import list_objects, load_object, object_point_cloud
+from gmpp_data.outputs import prepare_output
+from gmpp_data.parallel import worker_initializer
 from gmpp_data.paths import sha256_file
 
 STRING = h5py.string_dtype()
@@ -376,10 +378,11 @@ def preprocess(
     the next call with the same inputs and config continues.
     """
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise GmppError(f"{out}: exists (use --overwrite to replace it)")
-    if not out.parent.is_dir():
-        raise GmppError(f"{out.parent}: output folder does not exist")
+    with prepare_output(out, overwrite=overwrite):  # checked and locked: the .partial beside it is ours alone
+        return _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unknown_objects, on_start, on_chunk)
+
+
+def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unknown_objects, on_start, on_chunk) -> dict:
     files = find_grasp_files(multidex, hands)
     grasps, report = read_grasps(files, assets, hands, objects, skip_unknown_objects)
     object_names = sorted({name for entry in grasps for name in entry.object_names})
@@ -450,7 +453,8 @@ def _run(tasks: list[ChunkTask], hands: dict, objects: list, config: PreprocessC
             torch.set_num_threads(threads)
         return
     context = multiprocessing.get_context("spawn")
-    with context.Pool(workers, initializer=_init_worker, initargs=(hands, objects, config)) as pool:
+    initializer, initargs = worker_initializer(_init_worker, (hands, objects, config))  # workers end with this process
+    with context.Pool(workers, initializer=initializer, initargs=initargs) as pool:
         yield from pool.imap(_compute_chunk, tasks)
 
 
@@ -458,7 +462,8 @@ def _load_objects(names: list[str], assets: Path | None, config: PreprocessConfi
     if workers <= 1 or len(names) <= 1:
         return [object_data(name, assets, config) for name in names]
     context = multiprocessing.get_context("spawn")
-    with context.Pool(workers) as pool:
+    initializer, initargs = worker_initializer()
+    with context.Pool(workers, initializer=initializer, initargs=initargs) as pool:
         return pool.starmap(object_data, [(name, assets, config) for name in names])
 
 
@@ -479,7 +484,8 @@ def _fingerprint(files: list[Path], grasps: list[HandGrasps], object_names: list
 
 
 def _open_partial(partial: Path, fingerprint: str) -> h5py.File:
-    """Reopen a matching partial file to resume, or start a new one."""
+    """Reopen a matching partial file to resume, or start a new one. The caller holds the output's lock
+    (gmpp_data.outputs), so no live process writes `partial`: one that cannot be opened was left by a killed run."""
     if partial.exists():
         try:
             file = h5py.File(partial, "r+")
@@ -487,7 +493,7 @@ def _open_partial(partial: Path, fingerprint: str) -> h5py.File:
                 return file
             file.close()
         except OSError:
-            pass  # unreadable (killed mid-write): start again
+            pass  # unreadable (a killed run's, never a live one's: we hold the lock): start again
         partial.unlink()
     file = h5py.File(partial, "w")
     file.attrs["format"] = FORMAT_NAME

@@ -28,6 +28,7 @@ from gmpp_data.hands.catalog import hand_record
 from gmpp_data.multidex import write_multidex
 from gmpp_data.objects import load_object
 from gmpp_data.objects.sdf import object_sdf
+from gmpp_data.outputs import prepare_output
 from gmpp_data.paths import atomic_write
 from gmpp_data.synthesis.energy import hand_geometry
 from gmpp_data.synthesis.optimizer import SynthesisConfig, optimise
@@ -172,6 +173,9 @@ def synthesize(
     if give_up is not None and give_up < 1:
         raise GmppError(f"give_up must be at least 1 batch, got {give_up}")
     hand = load_hand(hand_name, assets)
+    if hand.dof == 0:
+        raise GmppError(f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
+                        "grasp synthesis closes the hand's joints on the object and needs at least one revolute, continuous or prismatic joint")
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
     if protocol is not None:
@@ -183,31 +187,32 @@ def synthesize(
 
         connect(ray)  # an unreachable cluster fails before anything is written
     folder = Path(out) / hand.name
-    parts = folder / "parts"
-    parts.mkdir(parents=True, exist_ok=True)
-    key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool, give_up)
-    source = hand_record(hand).get("urdf")
-    physics = SimulationFilter(hand.name, protocol, assets, physics_seeds, source) if protocol is not None else None
-    results: dict[str, ObjectResult] = {}
-    todo = []
-    for name in objects:
-        cached = _read_part(_part_path(parts, name), key)
-        if cached is not None:
-            results[name] = cached
+    with prepare_output(folder, resumable=True):  # checked and locked before any work (gmpp_data.outputs)
+        parts = folder / "parts"
+        parts.mkdir(parents=True, exist_ok=True)
+        key = fingerprint(hand, objects, per_object, config, rule, protocol, max_batches, physics_seeds, pool, give_up)
+        source = hand_record(hand).get("urdf")
+        physics = SimulationFilter(hand.name, protocol, assets, physics_seeds, source) if protocol is not None else None
+        results: dict[str, ObjectResult] = {}
+        todo = []
+        for name in objects:
+            cached = _read_part(_part_path(parts, name), key)
+            if cached is not None:
+                results[name] = cached
+                if on_object:
+                    on_object(cached, True)
+            else:
+                todo.append(name)
+        arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) for name in todo]
+        for result in _map(_synthesize_one, arguments, workers, ray):
+            atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
+            results[result.object] = result
             if on_object:
-                on_object(cached, True)
-        else:
-            todo.append(name)
-    arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) for name in todo]
-    for result in _map(_synthesize_one, arguments, workers, ray):
-        atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
-        results[result.object] = result
-        if on_object:
-            on_object(result, False)
-    ordered = [results[name] for name in objects]
-    q = np.concatenate([r.q for r in ordered]) if ordered else np.zeros((0, hand.q_dim))
-    names = [r.object for r in ordered for _ in range(len(r.q))]
-    path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names), hand_records={hand.name: hand_record(hand)})
+                on_object(result, False)
+        ordered = [results[name] for name in objects]
+        q = np.concatenate([r.q for r in ordered]) if ordered else np.zeros((0, hand.q_dim))
+        names = [r.object for r in ordered for _ in range(len(r.q))]
+        path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names), hand_records={hand.name: hand_record(hand)})
     tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
         "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "pool": pool, "objects": {r.object: len(r.q) for r in ordered},

@@ -273,6 +273,9 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     if not object_names:
         raise GmppError("no objects to generate grasps for")
     hand = load_hand(inputs.hand_reference(hand_name), assets)
+    if hand.dof == 0:
+        raise GmppError(f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
+                        "grasp generation (IK on its joints) needs at least one revolute, continuous or prismatic joint")
     hand_arrays = inputs.hand(hand_name)
     num_keypoints = len(hand.keypoints)
     rng = np.random.default_rng(config.seed)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from gmpp_data.errors import ConfigError
@@ -12,6 +14,22 @@ PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 VALIDATION_MODES = ("grasps", "objects")
 # fields a resumed run may change (everything else must equal the interrupted run's)
 RESUMABLE_CHANGES = ("epochs", "workers", "resume", "keep_checkpoints", "tensorboard", "command", "device")
+# fields naming files or folders: equal when they name the same one (relative or absolute, through links)
+PATH_FIELDS = ("data", "out", "init_encoders")
+
+
+def same_path(a: str | None, b: str | None) -> bool:
+    """Whether two spellings name the same file or folder (zoo:NAME and other non-paths: the same string)."""
+    if a == b:
+        return True
+    if a is None or b is None or ":" in str(a) or ":" in str(b):
+        return False
+    if Path(a).resolve() == Path(b).resolve():
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 @dataclass
@@ -110,6 +128,8 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
     def differences(self, other: TrainConfig) -> list[str]:
-        """Fields (outside RESUMABLE_CHANGES) whose values differ, as 'name: old -> new'."""
+        """Fields (outside RESUMABLE_CHANGES) whose values differ, as 'name: old -> new'; paths (PATH_FIELDS)
+        differ only when they resolve to different files or folders."""
         mine, theirs = self.to_dict(), other.to_dict()
-        return [f"{k}: {theirs[k]!r} -> {mine[k]!r}" for k in mine if k not in RESUMABLE_CHANGES and mine[k] != theirs[k]]
+        return [f"{k}: {theirs[k]!r} -> {mine[k]!r}" for k in mine if k not in RESUMABLE_CHANGES and mine[k] != theirs[k]
+                and not (k in PATH_FIELDS and same_path(mine[k], theirs[k]))]

@@ -35,7 +35,7 @@ from gmpp_models.pretrained import from_pretrained, save_pretrained
 from gmpp_models.registry import create_model, model_config
 from gmpp_models.training import distributed
 from gmpp_models.training.checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, save_checkpoint
-from gmpp_models.training.config import TrainConfig
+from gmpp_models.training.config import PATH_FIELDS, TrainConfig
 from gmpp_models.training.data import TrainingData, compatibility_problems, epoch_batches, prepare_data, to_device, validation_batches
 from gmpp_models.training.metrics import EpochSums, MetricsWriter
 
@@ -164,6 +164,12 @@ def train(config: TrainConfig, callbacks: TrainCallbacks | None = None) -> Train
             torch.distributed.destroy_process_group()
 
 
+def _resolved_paths(config: TrainConfig) -> dict:
+    """The config's file and folder fields as absolute paths (what --resume compares; zoo:NAME stays as is)."""
+    paths = {name: getattr(config, name) for name in PATH_FIELDS}
+    return {name: value if value is None or ":" in value else str(Path(value).resolve()) for name, value in paths.items()}
+
+
 def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device, dist_state) -> TrainResult:
     out = Path(config.out)
     checkpoints = out / "checkpoints"
@@ -173,7 +179,9 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
     if config.resume:
         if existing is None:
             raise GmppError(f"{out}: nothing to resume (no checkpoint in {checkpoints})")
-        saved = TrainConfig(**json.loads((out / "run.json").read_text())["train_config"])
+        saved_run = json.loads((out / "run.json").read_text())
+        # the paths as resolved when the run started (a relative spelling was relative to that run's working folder)
+        saved = TrainConfig(**{**saved_run["train_config"], **saved_run.get("resolved_paths", {})})
         changed = config.differences(saved)
         if changed:
             raise GmppError(f"--resume {out}: settings differ from the interrupted run ({'; '.join(changed)}); only epochs, workers and device may change")
@@ -224,7 +232,7 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
     if dist_state.is_main:
         out.mkdir(parents=True, exist_ok=True)
         writer = MetricsWriter(out, history, config.tensorboard)
-        run = {"train_config": config.to_dict(), "resolved": model.training_info, "variant": config.model,
+        run = {"train_config": config.to_dict(), "resolved_paths": _resolved_paths(config), "resolved": model.training_info, "variant": config.model,
                "model_config": model_cfg.to_dict(), "data": data.spec, "tensorboard": writer.tensorboard_status,
                "versions": {"gmpp": gmpp_data.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()}}
         (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")

@@ -16,6 +16,7 @@ A run whose `init_encoders` is another run's model waits for that run. Callbacks
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue
 import traceback
 from dataclasses import fields, replace
@@ -23,6 +24,7 @@ from pathlib import Path
 from typing import Callable
 
 from gmpp_data.errors import GmppError
+from gmpp_data.parallel import end_with_parent
 from gmpp_models.training.config import TrainConfig
 from gmpp_models.training.loop import TrainCallbacks, train
 
@@ -74,7 +76,7 @@ def _train_side_by_side(configs: list[TrainConfig], slots: int, new_callbacks) -
                     break
                 callbacks[index] = new_callbacks()
                 hooks = [name for name in HOOKS if getattr(callbacks[index], name) is not None]
-                running[index] = context.Process(target=_worker, args=(index, configs[index].to_dict(), hooks, events))
+                running[index] = context.Process(target=_worker, args=(index, configs[index].to_dict(), hooks, events, os.getpid()))
                 running[index].start()
                 waiting.remove(index)
             for index, process in running.items():  # a worker reports its own errors and exits 0; anything else was killed
@@ -98,7 +100,9 @@ def _train_side_by_side(configs: list[TrainConfig], slots: int, new_callbacks) -
             process.join()
 
 
-def _worker(index: int, config: dict, hooks: list[str], events) -> None:
+def _worker(index: int, config: dict, hooks: list[str], events, owner_pid: int | None = None) -> None:
+    if owner_pid is not None:
+        end_with_parent(owner_pid)  # a killed `gmpp experiment` leaves no training behind
     relayed = TrainCallbacks(**{name: (lambda *args, name=name: events.put((index, name, args))) for name in hooks})
     try:
         _train_on_one_thread(TrainConfig(**config), relayed)
