@@ -370,3 +370,21 @@ def test_recipe_rows_take_encoders_from_earlier_rows(small_data, tmp_path):
     (tmp_path / "bad2.yaml").write_text(text.replace("split: holdout", "split: random"))
     with pytest.raises(GmppError, match="split must be"):
         load_recipe(tmp_path / "bad2.yaml")
+
+
+def test_demo_zoo_metrics_are_the_committed_reports():
+    """The zoo's demo metrics are copied from the evaluation report they name, not typed by hand."""
+    import json
+    from pathlib import Path
+
+    from gmpp_models.zoo import list_zoo
+
+    root = Path(__file__).resolve().parents[1]
+    for entry in (e for e in list_zoo() if e.name.startswith("gmpp_demo_holdout_")):
+        hand = entry.data["held_out_hands"][0]
+        report = json.loads((root / entry.metrics["report"]).read_text())
+        rows = {m["label"]: m["hands"][hand] for m in report["methods"]}
+        assert entry.metrics["gendexgrasp_success_held_out"] == rows["GeoMatch++ (small)"]["success"]
+        assert entry.metrics["random_contacts_success"] == rows["random"]["success"]
+        assert entry.metrics["dataset_contacts_success"] == rows["dataset"]["success"]
+        assert entry.metrics["grasps"] == rows["random"]["grasps"] and entry.metrics["seeds"] == len(report["seeds"])
