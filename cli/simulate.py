@@ -86,6 +86,11 @@ def simulate(
         def on_prepared(name: str) -> None:
             progress.update(tasks["prepare"], advance=1, status=name)
 
+        def on_link(hand_name: str, link: str, done: int, total: int) -> None:
+            if ("links", hand_name) not in tasks:
+                tasks["links", hand_name] = progress.add_task(f"collision pieces of {hand_name}", total=total, status="")
+            progress.update(tasks["links", hand_name], completed=done, status=link)
+
         def on_result(record: dict) -> None:
             succeeded[0] += bool(record["success"])
             succeeded[1] += 1
@@ -93,7 +98,8 @@ def simulate(
 
         results, records = evaluate_grasp_file(
             grasps, assets, settings, seed=seed, workers=workers, hands=hand or None, objects=object_ or None,
-            max_per_pair=max_per_pair, record_every=record_every if record_trajectories else 0, on_stage=on_stage, on_prepared=on_prepared, on_result=on_result, ray=ray)
+            max_per_pair=max_per_pair, record_every=record_every if record_trajectories else 0, on_stage=on_stage, on_prepared=on_prepared, on_result=on_result, ray=ray,
+            on_link=on_link)
     if record_trajectories:
         from gmpp_data.hands import load_hand
         from gmpp_data.hands.catalog import hand_reference

@@ -38,6 +38,7 @@ def convex_decomposition(
     seed: int = 0,
     preprocess_resolution: int = 50,
     cache: bool = True,
+    mcts_iterations: int = 150,
 ) -> list[trimesh.Trimesh]:
     """Approximate convex decomposition of a mesh with CoACD.
 
@@ -49,6 +50,7 @@ def convex_decomposition(
     seed : CoACD's random seed (same seed and input, same pieces)
     preprocess_resolution : voxel resolution of CoACD's manifold preprocessing (run when the mesh is not manifold)
     cache : read and write the on-disk cache
+    mcts_iterations : CoACD's tree-search iterations per cut (its default 150); fewer is faster
 
     Returns
     -------
@@ -63,11 +65,14 @@ def convex_decomposition(
         raise ValueError(f"max_convex_hull must be -1 or positive, got {max_convex_hull}")
     if int(preprocess_resolution) < 1:
         raise ValueError(f"preprocess_resolution must be positive, got {preprocess_resolution}")
+    if int(mcts_iterations) < 1:
+        raise ValueError(f"mcts_iterations must be positive, got {mcts_iterations}")
     params = {
         "threshold": float(threshold),
         "max_convex_hull": int(max_convex_hull),
         "seed": int(seed),
         "preprocess_resolution": int(preprocess_resolution),
+        "mcts_iterations": int(mcts_iterations),
     }
     path = decomposition_cache_path(mesh, **params)
     if cache:
@@ -81,9 +86,13 @@ def convex_decomposition(
 
 
 def decomposition_cache_path(
-    mesh: trimesh.Trimesh, threshold: float, max_convex_hull: int, seed: int, preprocess_resolution: int
+    mesh: trimesh.Trimesh, threshold: float, max_convex_hull: int, seed: int, preprocess_resolution: int,
+    mcts_iterations: int = 150,
 ) -> Path:
-    """Where the decomposition of `mesh` with these parameters is (or would be) cached."""
+    """Where the decomposition of `mesh` with these parameters is (or would be) cached.
+
+    `mcts_iterations` enters the key only when it is not CoACD's default, so the files cached before it was a
+    parameter stay valid."""
     key = {
         "format": CACHE_FORMAT,
         "coacd": importlib.metadata.version("coacd"),
@@ -93,14 +102,17 @@ def decomposition_cache_path(
         "seed": int(seed),
         "preprocess_resolution": int(preprocess_resolution),
     }
+    if int(mcts_iterations) != 150:
+        key["mcts_iterations"] = int(mcts_iterations)
     digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()
     return cache_dir("coacd") / f"{digest}.npz"
 
 
-def _run_coacd(mesh, threshold, max_convex_hull, seed, preprocess_resolution) -> list[trimesh.Trimesh]:
+def _run_coacd(mesh, threshold, max_convex_hull, seed, preprocess_resolution, mcts_iterations) -> list[trimesh.Trimesh]:
     coacd.set_log_level("error")
     options = {"threshold": threshold, "max_convex_hull": max_convex_hull}
     options["preprocess_resolution"] = preprocess_resolution
+    options["mcts_iterations"] = mcts_iterations
     if "seed" in inspect.signature(coacd.run_coacd).parameters:  # older coacd releases take no seed
         options["seed"] = seed
     source = coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32))

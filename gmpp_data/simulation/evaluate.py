@@ -97,12 +97,14 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
                         max_per_pair: int | None = None, record_every: int = 0,
                         on_stage: Callable[[str, int], None] | None = None,
                         on_prepared: Callable[[str], None] | None = None,
-                        on_result: Callable[[dict], None] | None = None, ray: str | None = None) -> tuple[dict, list[dict]]:
+                        on_result: Callable[[dict], None] | None = None, ray: str | None = None,
+                        on_link: Callable[[str, str, int, int], None] | None = None) -> tuple[dict, list[dict]]:
     """Test every selected grasp of a MultiDex file under `protocol`, in `workers` processes or, with `ray` (a
     cluster address), as Ray tasks: the records are the same either way.
 
     Progress callbacks: on_stage(name, total) announces "prepare" (then on_prepared(name) per hand and object
-    whose files are built) and "simulate" (then on_result(record) per grasp). Returns (results document,
+    whose files are built; on_link(hand, link, done, total) per link of a hand whose collision pieces are built,
+    over `workers` processes) and "simulate" (then on_result(record) per grasp). Returns (results document,
     records with their private trajectories).
     """
     started, clock = datetime.now(UTC), time.perf_counter()
@@ -116,7 +118,7 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
     names = {job.hand for job in jobs} | {job.object for job in jobs}
     if on_stage:
         on_stage("prepare", len(names))
-    prepared = prepare_assets(jobs, settings, on_item=on_prepared)
+    prepared = prepare_assets(jobs, settings, on_item=on_prepared, workers=workers, on_link=on_link)
     built = time.perf_counter()
     if on_stage:
         on_stage("simulate", len(jobs))

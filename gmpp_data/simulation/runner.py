@@ -218,10 +218,12 @@ class RunSettings:
         return dict(self.hand_sources).get(name, name)
 
 
-def load_hand_files(name: str, settings: RunSettings):
-    """(Hand, HandFiles) of a hand name under the run's protocol (files built or found in the cache)."""
+def load_hand_files(name: str, settings: RunSettings, workers: int = 1,
+                    on_link: Callable[[str, int, int], None] | None = None):
+    """(Hand, HandFiles) of a hand name under the run's protocol (files built or found in the cache; a build
+    spreads the links' collision pieces over `workers` processes and reports on_link(link, done, total))."""
     hand = load_hand(settings.hand_source(name), settings.assets)
-    return hand, build_hand_urdf(hand, settings.protocol.hand)
+    return hand, build_hand_urdf(hand, settings.protocol.hand, workers=workers, on_link=on_link)
 
 
 def load_object_files(name: str, settings: RunSettings):
@@ -275,17 +277,21 @@ def _run_in_worker(job: GraspJob) -> dict:
     return _WORKER.run(job)
 
 
-def prepare_assets(jobs: list[GraspJob], settings: RunSettings, on_item: Callable[[str], None] | None = None) -> dict:
-    """Load every hand and object of `jobs` and build their files (in this process, before any worker starts,
-    so workers only read the cache). Returns {"hands": {name: (Hand, HandFiles)}, "objects": {name: (asset,
-    ObjectFiles)}}."""
+def prepare_assets(jobs: list[GraspJob], settings: RunSettings, on_item: Callable[[str], None] | None = None,
+                   workers: int = 1, on_link: Callable[[str, str, int, int], None] | None = None) -> dict:
+    """Load every hand and object of `jobs` and build their files (before the simulation workers start, so
+    they only read the cache; a hand's collision pieces use `workers` processes and report on_link(hand, link,
+    done, total)). Returns {"hands": {name: (Hand, HandFiles)}, "objects": {name: (asset, ObjectFiles)}}."""
     out = {"hands": {}, "objects": {}}
-    for kind, load, names in (("hands", load_hand_files, {job.hand for job in jobs}),
-                              ("objects", load_object_files, {job.object for job in jobs})):
-        for name in sorted(names):
-            out[kind][name] = load(name, settings)
-            if on_item:
-                on_item(name)
+    for name in sorted({job.hand for job in jobs}):
+        report = None if on_link is None else (lambda link, done, total, hand=name: on_link(hand, link, done, total))
+        out["hands"][name] = load_hand_files(name, settings, workers, report)
+        if on_item:
+            on_item(name)
+    for name in sorted({job.object for job in jobs}):
+        out["objects"][name] = load_object_files(name, settings)
+        if on_item:
+            on_item(name)
     return out
 
 

@@ -42,24 +42,23 @@ import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import trimesh
 from lxml import etree
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.errors import AssetError
 from gmpp_data.geometry.rotation import matrix_from_rot6d
-from gmpp_data.geometry.sampling import farthest_point_sampling
 from gmpp_data.objects import (
     ObjectAsset,
-    convex_decomposition,
     mesh_statistics,
     write_decomposed_urdf,
 )
 from gmpp_data.paths import atomic_write, cache_dir, safe_name, sha256_file
+from gmpp_data.simulation.collision import convex_pieces, hull_gap, link_pieces, thin_hull  # noqa: F401 (re-exported)
 from gmpp_data.simulation.protocols import (
     DIRECTIONS,
     HandSettings,
@@ -88,8 +87,9 @@ def _import_pybullet_quietly():
 
 p = _import_pybullet_quietly()
 
-SCENE_FORMAT = 3
-"""Bump when the generated files change for the same inputs (it is part of every cache key)."""
+SCENE_FORMAT = 4
+"""Bump when the generated files change for the same inputs (it is part of every cache key). 4: hand links'
+CoACD pieces with `collision.LINK_COACD`."""
 
 ROOT_JOINTS = ("gmpp_root_x", "gmpp_root_y", "gmpp_root_z", "gmpp_root_rx", "gmpp_root_ry", "gmpp_root_rz")
 ROOT_AXES = ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, 1))
@@ -97,52 +97,9 @@ WORLD_LINK = "gmpp_world"
 _DUMMY_MASS = 0.01  # kg of each virtual root link (pybullet needs mass on every moving link)
 _DUMMY_INERTIA = 1e-5
 _GEAR_FORCE = 1e4  # N m (N for prismatic) cap of a mimic joint's gear constraint: rigid next to any drive
-_HULL_SAMPLES = 512  # points on a hull checked against the mesh for the hull-is-enough test
-_MESH_SAMPLES = 50000  # surface samples of the mesh they are measured to
 
 
 # ------------------------------------------------------------------------------------------ convex pieces
-
-
-def thin_hull(piece: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
-    """The convex hull of at most `max_vertices` of a piece's vertices, picked by farthest-point sampling.
-
-    Bullet's convex-convex tests walk every hull vertex; coacd hulls have hundreds. The thinned hull lies inside
-    the original and keeps its extreme points (the first pick is the vertex farthest from the centroid)."""
-    hull = piece if piece.is_convex else piece.convex_hull
-    vertices = np.asarray(hull.vertices, dtype=np.float64)
-    if len(vertices) <= max_vertices:
-        return hull
-    start = int(np.argmax(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))
-    keep = farthest_point_sampling(vertices, max_vertices, start_index=start)
-    return trimesh.Trimesh(vertices[keep], process=False).convex_hull
-
-
-def hull_gap(mesh: trimesh.Trimesh) -> float:
-    """Largest distance (m) from the convex hull's surface to the mesh: 0 for a convex mesh.
-
-    Measured from the hull's vertices and seeded area samples to the nearest of the mesh's vertices and a dense
-    seeded sample of its surface (a KD-tree: exact closest-point queries take seconds on 60k-face meshes), so
-    it overestimates by at most the sample spacing, well under a millimetre for household objects."""
-    hull = mesh.convex_hull
-    probes = np.concatenate([np.asarray(hull.vertices), trimesh.sample.sample_surface(hull, _HULL_SAMPLES, seed=0)[0]])
-    surface = np.concatenate([np.asarray(mesh.vertices), trimesh.sample.sample_surface(mesh, _MESH_SAMPLES, seed=0)[0]])
-    distance, _ = cKDTree(surface).query(probes)
-    return float(np.max(distance))
-
-
-def convex_pieces(mesh: trimesh.Trimesh, mode: str, threshold: float, max_pieces: int, tolerance: float,
-                  max_vertices: int) -> list[trimesh.Trimesh]:
-    """Convex collision pieces of a mesh, in its frame.
-
-    mode "hull": one convex hull. mode "coacd": the hull alone when it is within `tolerance` of the mesh (CoACD
-    would return it too, minutes later), else `convex_decomposition` (cached on disk). Every piece is thinned
-    to `max_vertices`."""
-    if mode == "hull" or hull_gap(mesh) <= tolerance:
-        pieces = [mesh.convex_hull]
-    else:
-        pieces = convex_decomposition(mesh, threshold=threshold, max_convex_hull=max_pieces, seed=0)
-    return [thin_hull(piece, max_vertices) for piece in pieces]
 
 
 def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
@@ -179,7 +136,8 @@ def hand_mesh_hashes(hand) -> dict[str, str]:
     return {path: sha256_file(Path(path)) for path in paths}
 
 
-def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> HandFiles:
+def build_hand_urdf(hand, settings: HandSettings, root: str | None = None, workers: int = 1,
+                    on_link: Callable[[str, int, int], None] | None = None) -> HandFiles:
     """Write (or find in the cache) the simulation URDF of `hand` (see the module docstring).
 
     Parameters
@@ -187,6 +145,8 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
     hand : `gmpp_data.hands.Hand`
     settings : the protocol's hand section (collision mode, decomposition, density)
     root : "movable" or "fixed"; default `settings.root`
+    workers : processes for the links' collision pieces (`collision.link_pieces`); the files do not depend on it
+    on_link : on_link(link, done, total) as each link's pieces are ready (not called on a cache hit)
     """
     root = root or settings.root
     meshes = hand_mesh_hashes(hand)
@@ -203,6 +163,12 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
         except (OSError, ValueError, KeyError):
             pass  # rebuilt below
     tree = etree.fromstring(hand.urdf_text.encode())
+    collided = {}  # links whose URDF collision becomes convex pieces of their visual mesh
+    if settings.collision in ("coacd", "hull"):
+        collided = {link.get("name"): hand.link_meshes[link.get("name")] for link in tree.findall("link")
+                    if link.findall("collision") and hand.link_meshes.get(link.get("name")) is not None}
+    pieces_by_link = link_pieces(collided, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
+                                 settings.hull_tolerance, settings.max_hull_vertices, workers=workers, on_link=on_link)
     pieces_of, masses = {}, {}
     for link in tree.findall("link"):
         name = link.get("name")
@@ -210,9 +176,8 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None) -> Ha
         for element in link.findall("visual") + link.findall("inertial"):
             link.remove(element)
         pieces = []
-        if settings.collision in ("coacd", "hull") and declared and hand.link_meshes.get(name) is not None:
-            pieces = convex_pieces(hand.link_meshes[name], settings.collision, settings.coacd_threshold,
-                                   settings.coacd_max_pieces, settings.hull_tolerance, settings.max_hull_vertices)
+        if name in pieces_by_link:
+            pieces = pieces_by_link[name]
             for element in declared:
                 link.remove(element)
             for i, piece in enumerate(pieces):
