@@ -137,7 +137,8 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
 def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
                 physics_seeds: int, pool: int = 1, give_up: int | None = None) -> str:
     settings = [hand.name, hand.content_sha256, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds, _start_geometry(hand, config)]
-    # settings added later enter only when set, so the parts of earlier versions still resume
+    # pool and give_up enter only when set (a recipe that does not use them keeps its key); the hand enters by its
+    # content hash, not its file paths, so parts resume wherever the assets folder lies
     extra = ([pool] if pool != 1 else []) + ([{"give_up": give_up}] if give_up is not None else [])
     payload = json.dumps(settings + extra, sort_keys=True, default=str)
     return hashlib.sha256(payload.encode()).hexdigest()
