@@ -34,7 +34,7 @@ def simulate(
     protocol: str = typer.Option("gendexgrasp", "--protocol", help="Preset (gendexgrasp, dro) or a protocol YAML file (docs/simulation.md)."),
     overrides: Optional[List[str]] = typer.Option(None, "--set", help="Override one protocol value, section.key=value (repeatable), e.g. push.duration=0.5."),
     out: Path = typer.Option(..., "--out", help="Results JSON, written when the run is complete."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes, each with its own pybullet client; results do not depend on it."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes, each with its own pybullet client (and for a new hand's collision pieces, before); results do not depend on it."),
     ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Seeds the controller's and the penetration check's samples."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Only grasps of this hand (repeatable)."),
