@@ -72,7 +72,7 @@ def info(path: Path = typer.Argument(..., help="Dataset .h5 file."), json: bool 
     if json:
         print_json(summary)
         return
-    console.print(f"[bold]{path}[/]  schema v{summary['schema_version']}, gmpp {summary['gmpp_version']}, created {summary['created']}, {summary['size_mb']:.1f} MB")
+    console.print(f"[bold]{path}[/]  schema v{summary['schema_version']}, gmpp {summary['gmpp_version']}, modified {summary['modified']}, {summary['size_mb']:.1f} MB")
     table = Table(title=f"{summary['grasps']} grasps on {len(summary['objects'])} objects")
     for column in ("hand", "DoF", "grasps", "objects", "active keypoints", "median penetration (mm)"):
         table.add_column(column, justify="right" if column != "hand" else "left")

@@ -114,6 +114,8 @@ def train(
     last_epoch = {"done": None}
 
     def on_start(summary: dict) -> None:
+        for reason in summary["skipped_checkpoints"]:
+            error_console.print(f"warning: {reason}: resuming from an earlier checkpoint")
         resumed = f", resumed after epoch {summary['resumed_from']}" if summary["resumed_from"] else ""
         console.print(f"[bold]{summary['model']}[/]: {summary['parameters']:,} parameters ({summary['trainable']:,} trainable); "
                       f"{summary['train_grasps']} training / {summary['validation_grasps']} validation grasps; {summary['device']} {summary['precision']}, "

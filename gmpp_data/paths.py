@@ -61,6 +61,23 @@ def _umask() -> int:
     return mask
 
 
+def read_npz(path: Path, keys: tuple[str, ...]) -> dict | None:
+    """The arrays `keys` of a cache or resume file, or None when it is absent, truncated or damaged (the caller
+    recomputes it). Never unpickles."""
+    import zipfile
+    import zlib
+
+    import numpy as np
+
+    if not Path(path).is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {key: data[key] for key in keys}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error):
+        return None
+
+
 def sha256_file(path: Path) -> str:
     """Hex sha256 of a file's bytes, read in 1 MiB blocks (provenance and cache keys)."""
     digest = hashlib.sha256()

@@ -40,11 +40,11 @@ def small_dataset(small_source, tmp_path_factory):
 
 
 def read_all(path) -> dict:
-    """Every dataset of a file as numpy arrays, plus attributes except the creation time."""
+    """Every dataset of a file as numpy arrays, plus its attributes."""
     arrays = {}
     with h5py.File(path, "r") as file:
         file.visititems(lambda name, obj: arrays.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None)
-        attrs = {k: v for k, v in file.attrs.items() if k != "created"}
+        attrs = dict(file.attrs)
     return arrays, attrs
 
 
@@ -108,6 +108,7 @@ def test_same_seed_same_dataset(small_source, small_dataset, tmp_path):
     again = tmp_path / "again.h5"
     preprocess(small_source, again, config=SMALL)
     assert_same_datasets(small_dataset, again)
+    assert again.read_bytes() == small_dataset.read_bytes()  # no clock time (or anything else) in the bytes
 
 
 def test_interrupt_and_resume_equals_an_uninterrupted_run(small_source, small_dataset, tmp_path):
@@ -175,6 +176,36 @@ def test_validate_finds_tampering(small_dataset, tmp_path):
     problems = validate_dataset(broken)
     assert any("object_index: indices outside" in p for p in problems)
     assert any("padded rows are not zero" in p for p in problems)
+
+
+def _damage_first_chunk(source, path, key):
+    """A copy of `source` with 8 bytes overwritten in the middle of `key`'s first (gzip) chunk."""
+    path.write_bytes(source.read_bytes())
+    with h5py.File(path, "r") as file:
+        chunk = file[key].id.get_chunk_info(0)
+    with open(path, "r+b") as handle:
+        handle.seek(chunk.byte_offset + chunk.size // 2)
+        handle.write(b"\xff" * 8)
+    return path
+
+
+@pytest.mark.parametrize("key", ["grasps/proc_tri3/soft_contact", "objects/primitive+can/mesh_faces"])
+def test_validate_reads_every_chunk_and_agrees_with_view_and_train(key, small_dataset, tmp_path):
+    """A damaged chunk in data validate's own checks never look at (meshes) is found as well as one they read;
+    view and train refuse the same file in one line, and train leaves no run folder."""
+    from gmpp_data.viz.dataset_view import read_pair
+    from gmpp_models.training.data import prepare_data
+
+    path = _damage_first_chunk(small_dataset, tmp_path / "damaged.h5", key)
+    problems = validate_dataset(path)
+    assert problems == [f"/{key}: unreadable (Can't synchronously read data (filter returned failure during read))"]
+    with pytest.raises(GmppError, match="damaged dataset") as viewed:
+        read_pair(path, "proc_tri3", "primitive+can")
+    with pytest.raises(GmppError, match="damaged dataset") as trained:
+        prepare_data(str(path), "objects", "full", 0.0, "grasps", 0, False)
+    assert key in str(trained.value) and "\n" not in str(trained.value) + str(viewed.value)
+    result = runner.invoke(app, ["train", "--data", str(path), "--model", "geomatch_small", "--out", str(tmp_path / "run")])
+    assert result.exit_code == 2 and not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize("kind", ["truncated", "foreign", "garbage"])

@@ -144,6 +144,20 @@ def test_interrupted_run_resumes_per_object(synthesised, tmp_path):
     assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
 
 
+def test_a_damaged_part_is_redone(synthesised, tmp_path):
+    """A truncated part file (the disk filled up, a copy was cut short) is synthesised again, not a traceback."""
+    import shutil
+
+    out, _ = synthesised
+    shutil.copytree(out / "proc_pinch2" / "parts", tmp_path / "proc_pinch2" / "parts")
+    part = tmp_path / "proc_pinch2" / "parts" / "primitive+small_ball.npz"
+    part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])
+    seen = []
+    synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=lambda r, c: seen.append((r.object, c)))
+    assert seen == [("primitive+box_small", True), ("primitive+small_ball", False)]
+    assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
+
+
 def test_gendexgrasp_contact_candidates(assets):
     hand = load_hand("ezgripper", assets)
     geometry = hand_geometry(hand, contacts_file=assets / "urdf" / "contact_ezgripper.json")

@@ -99,6 +99,28 @@ def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tiny, tmp_path)
         train(config(tiny, tmp_path / "resumed", **common))
 
 
+def test_resume_passes_over_a_damaged_checkpoint(tiny, tmp_path):
+    """A truncated optimizer state in the newest checkpoint: the resume starts from the one before, says so,
+    and ends with the weights of an uninterrupted run. With every checkpoint damaged it refuses in one line."""
+    common = dict(model="geomatch_small", batch_size=4, val_fraction=0, augment=False, keep_checkpoints=2)
+    straight = train(config(tiny, tmp_path / "straight", epochs=4, **common))
+    train(config(tiny, tmp_path / "run", epochs=3, **common))
+    checkpoints = tmp_path / "run" / "checkpoints"
+    optimizer = checkpoints / "epoch_0003" / "optimizer.safetensors"
+    optimizer.write_bytes(optimizer.read_bytes()[:100])
+    seen = []
+    resumed = train(config(tiny, tmp_path / "run", epochs=4, resume=True, **common), TrainCallbacks(on_start=seen.append))
+    assert resumed.resumed_from == 2
+    assert len(seen[0]["skipped_checkpoints"]) == 1 and "epoch_0003: damaged checkpoint" in seen[0]["skipped_checkpoints"][0]
+    a, b = weights(straight.model_dir), weights(resumed.model_dir)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    for folder in checkpoints.glob("epoch_*"):
+        (folder / "model.safetensors").write_bytes(b"")
+    with pytest.raises(GmppError, match="no checkpoint to resume from") as caught:
+        train(config(tiny, tmp_path / "run", epochs=5, resume=True, **common))
+    assert "\n" not in str(caught.value)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

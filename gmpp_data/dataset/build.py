@@ -8,7 +8,6 @@ uninterrupted one. Everything is written to `<out>.partial` first; only a comple
 
 from __future__ import annotations
 
-import datetime
 import hashlib
 import json
 import multiprocessing
@@ -425,7 +424,6 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
                 for key in ("train_objects", "test_objects", "train_hands", "test_hands"):
                     _write_strings(group, key, split[key])
                 group.attrs["kind"], group.attrs["rule"] = split["kind"], split["rule"]
-        file.attrs["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
         file.attrs["complete"] = True
     finally:
         file.close()

@@ -37,6 +37,51 @@ def open_dataset(path: Path) -> h5py.File:
     return file
 
 
+def damaged(path: Path, error: Exception) -> GmppError:
+    """The one-line error every reader gives for data HDF5 cannot read back (a damaged chunk, a missing key)."""
+    message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+    return GmppError(f"{path}: damaged dataset ({message[:160]}); check it with `gmpp validate`")
+
+
+def unreadable_datasets(file: h5py.File) -> list[str]:
+    """Read every chunk of every dataset once (a chunk at a time, so memory stays flat) and name the ones that
+    fail: a damaged gzip chunk only shows when it is decompressed, so a check that skips a dataset misses it."""
+    problems = []
+
+    def read(name, node):
+        if not isinstance(node, h5py.Dataset):
+            return
+        try:
+            if node.chunks is None:
+                node[...]
+            else:
+                for selection in node.iter_chunks():
+                    node[selection]
+        except (OSError, ValueError, KeyError) as error:
+            problems.append(f"/{name}: unreadable ({str(error).strip().splitlines()[0][:120]})")
+
+    file.visititems(read)
+    return problems
+
+
+def check_readable(path: Path) -> None:
+    """Raise the one-line `damaged` error unless every dataset of the file reads back (train calls it before it
+    writes anything)."""
+    with open_dataset(path) as file:
+        problems = unreadable_datasets(file)
+    if problems:
+        raise damaged(path, ValueError(problems[0] + (f"; {len(problems) - 1} more" if len(problems) > 1 else "")))
+
+
+def _modified(path: Path) -> str:
+    """The file's modification time (UTC, ISO 8601): the file itself holds no clock time, so that the same
+    inputs give the same bytes."""
+    import datetime
+
+    stamp = Path(path).stat().st_mtime
+    return datetime.datetime.fromtimestamp(stamp, datetime.timezone.utc).isoformat(timespec="seconds")
+
+
 def _strings(dataset) -> list[str]:
     return [v.decode() if isinstance(v, bytes) else str(v) for v in dataset[...]]
 
@@ -63,7 +108,7 @@ def dataset_info(path: Path) -> dict:
         config = json.loads(file.attrs["config"]) if "config" in file.attrs else {}
         return {
             "path": str(path), "schema_version": int(file.attrs["schema_version"]), "gmpp_version": str(file.attrs.get("gmpp_version", "")),
-            "created": str(file.attrs.get("created", "")), "size_mb": Path(path).stat().st_size / 1e6,
+            "modified": _modified(path), "size_mb": Path(path).stat().st_size / 1e6,
             "hands": per_hand, "objects": objects, "grasps": sum(h["grasps"] for h in per_hand.values()),
             "splits": splits, "config": config, "provenance": json.loads(file.attrs.get("provenance", "{}")),
         }
@@ -73,6 +118,9 @@ def validate_dataset(path: Path) -> list[str]:
     """Schema and sanity checks; returns the problems found (empty: valid). Unreadable files raise GmppError."""
     problems: list[str] = []
     with open_dataset(path) as file:
+        problems = unreadable_datasets(file)
+        if problems:  # the checks below would read the same data
+            return problems
         config = json.loads(file.attrs.get("config", "{}")) if "config" in file.attrs else {}
         for feature in ROOT_DATASETS:
             if feature.path not in file:

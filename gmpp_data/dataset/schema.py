@@ -88,7 +88,6 @@ ROOT_ATTRIBUTES = {
     "gmpp_version": "version of gmpp that wrote the file",
     "config": "JSON of the PreprocessConfig used",
     "provenance": "JSON: source files (MultiDex files, URDFs, meshes) with their sha256, hand configurations",
-    "created": "UTC time the file was finalised (ISO 8601)",
 }
 
 ALL_FEATURES = ROOT_DATASETS + OBJECT_FEATURES + HAND_FEATURES + GRASP_FEATURES + SPLIT_FEATURES

@@ -13,7 +13,6 @@ import inspect
 import json
 import math
 import re
-import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -24,7 +23,7 @@ import trimesh
 from gmpp_data.errors import AssetError, GmppError
 from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
-from gmpp_data.paths import atomic_write, cache_dir
+from gmpp_data.paths import atomic_write, cache_dir, read_npz
 
 CACHE_FORMAT = 1
 DEFAULT_DENSITY = 500.0
@@ -131,12 +130,11 @@ def _run_coacd(mesh, threshold, max_convex_hull, seed, preprocess_resolution, mc
 
 def _read_parts(path: Path) -> list[tuple[np.ndarray, np.ndarray]] | None:
     """The cached parts, or None when the file is absent or unreadable (then it is recomputed)."""
-    if not path.is_file():
+    data = read_npz(path, ("vertices", "faces", "vertex_offsets", "face_offsets"))
+    if data is None:
         return None
+    vertices, faces, v_off, f_off = data["vertices"], data["faces"], data["vertex_offsets"], data["face_offsets"]
     try:
-        with np.load(path, allow_pickle=False) as data:
-            vertices, faces = data["vertices"], data["faces"]
-            v_off, f_off = data["vertex_offsets"], data["face_offsets"]
         if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
             return None
         if len(v_off) != len(f_off) or len(v_off) < 2 or v_off[-1] != len(vertices) or f_off[-1] != len(faces):
@@ -149,7 +147,7 @@ def _read_parts(path: Path) -> list[tuple[np.ndarray, np.ndarray]] | None:
                 return None
             parts.append((v.astype(np.float64), f.astype(np.int64)))
         return parts
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+    except (ValueError, IndexError):
         return None
 
 

@@ -18,7 +18,7 @@ import torch
 import trimesh
 
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
-from gmpp_data.paths import atomic_write, cache_dir
+from gmpp_data.paths import atomic_write, cache_dir, read_npz
 
 CACHE_FORMAT = 1
 
@@ -71,9 +71,9 @@ def object_sdf(mesh_or_asset: trimesh.Trimesh | ObjectAsset, resolution: int = 6
     mesh = as_mesh(mesh_or_asset)
     key = hashlib.sha256(json.dumps([CACHE_FORMAT, mesh_sha256(mesh), resolution, padding]).encode()).hexdigest()[:32]
     path = cache_dir("sdf") / f"{key}.npz"
-    if cache and path.is_file():
-        with np.load(path, allow_pickle=False) as data:
-            return ObjectSDF(data["values"], data["lower"], data["upper"])
+    cached = read_npz(path, ("values", "lower", "upper")) if cache else None
+    if cached is not None:
+        return ObjectSDF(cached["values"], cached["lower"], cached["upper"])
     lower, upper = mesh.bounds[0] - padding, mesh.bounds[1] + padding
     spacing = float((upper - lower).max()) / (resolution - 1)
     counts = np.maximum(2, np.ceil((upper - lower) / spacing).astype(int) + 1)

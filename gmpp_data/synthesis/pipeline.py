@@ -29,7 +29,7 @@ from gmpp_data.multidex import write_multidex
 from gmpp_data.objects import load_object
 from gmpp_data.objects.sdf import object_sdf
 from gmpp_data.outputs import prepare_output
-from gmpp_data.paths import atomic_write
+from gmpp_data.paths import atomic_write, read_npz
 from gmpp_data.synthesis.energy import hand_geometry
 from gmpp_data.synthesis.optimizer import SynthesisConfig, optimise
 
@@ -243,12 +243,8 @@ def _map(function, arguments: list[tuple], workers: int, ray: str | None = None)
 
 
 def _read_part(path: Path, key: str) -> ObjectResult | None:
-    if not path.is_file():
+    """A finished object's part, or None (absent, damaged, or made with other settings: the object is redone)."""
+    data = read_npz(path, ("key", "object", "q", "tried", "passed", "seconds"))
+    if data is None or str(data["key"]) != key:
         return None
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if str(data["key"]) != key:
-                return None
-            return ObjectResult(str(data["object"]), data["q"], int(data["tried"]), int(data["passed"]), float(data["seconds"]))
-    except (OSError, KeyError, ValueError):
-        return None
+    return ObjectResult(str(data["object"]), data["q"], int(data["tried"]), int(data["passed"]), float(data["seconds"]))

@@ -144,14 +144,14 @@ def read_pair(path: Path, hand: str | None = None, object_: str | None = None, g
     """Read one pair from a dataset: `hand` (default: the first), `object_` (default: the first with grasps of
     the hand) and all their grasps, or only row `grasp` of ``grasps/{hand}`` (its object is the pair's)."""
     from gmpp_data.dataset import open_dataset
+    from gmpp_data.dataset.inspect import damaged
 
     path = Path(path)
     with open_dataset(path) as file:
         try:
             return _read_pair(file, path, hand, object_, grasp)
         except (KeyError, ValueError, OSError) as error:
-            message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise GmppError(f"{path}: damaged dataset ({message[:160]}); check it with `gmpp validate`") from None
+            raise damaged(path, error) from None
 
 
 def _read_pair(file, path: Path, hand: str | None, object_: str | None, grasp: int | None) -> PairData:

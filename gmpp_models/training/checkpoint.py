@@ -10,6 +10,8 @@
 
 A checkpoint folder is written under a temporary name and renamed when complete, and latest.json is
 replaced atomically after it, so an interruption never leaves a checkpoint that looks complete but is not.
+A checkpoint damaged afterwards (a truncated file, a bad disk) is passed over on resume for the newest older
+one that reads back (`resumable_checkpoint`), with a word about it.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
 from gmpp_data.errors import GmppError
@@ -112,15 +115,43 @@ def latest_checkpoint(checkpoints: Path) -> Path | None:
     return folder
 
 
-def load_checkpoint(folder: Path, model, optimizer: torch.optim.Optimizer, scaler) -> dict:
-    """Restore model weights, optimizer state, GradScaler and every RNG from a checkpoint; returns
-    {"epoch", "step", "history"}."""
+def read_checkpoint(folder: Path) -> dict:
+    """Every file of a checkpoint, read into memory (CPU): a GmppError if any of them does not read back."""
     folder = Path(folder)
+    try:
+        return {"weights": load_file(folder / "model.safetensors"), "optimizer": load_file(folder / "optimizer.safetensors"),
+                "rng": load_file(folder / "rng.safetensors"), "trainer": json.loads((folder / "trainer_state.json").read_text()),
+                "config": json.loads((folder / "config.json").read_text())}
+    except (OSError, ValueError, SafetensorError) as error:  # json.JSONDecodeError is a ValueError
+        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise GmppError(f"{folder.name}: damaged checkpoint ({message[:120]})") from None
+
+
+def resumable_checkpoint(checkpoints: Path) -> tuple[Path, dict, list[str]]:
+    """The checkpoint a resume starts from, read: the one latest.json names, else the newest other epoch folder
+    that reads back. Returns (folder, contents, why each checkpoint passed over was passed over)."""
+    checkpoints = Path(checkpoints)
+    skipped = []
+    try:
+        latest = latest_checkpoint(checkpoints)
+    except GmppError as error:
+        latest, skipped = None, [str(error)]
+    others = sorted((p for p in checkpoints.glob("epoch_*") if p.is_dir() and p != latest), reverse=True)
+    for folder in ([latest] if latest else []) + others:
+        try:
+            return folder, read_checkpoint(folder), skipped
+        except GmppError as error:
+            skipped.append(str(error))
+    raise GmppError(f"{checkpoints}: no checkpoint to resume from{' (' + '; '.join(skipped) + ')' if skipped else ''}")
+
+
+def load_checkpoint(saved: dict, model, optimizer: torch.optim.Optimizer, scaler) -> dict:
+    """Restore model weights, optimizer state, GradScaler and every RNG from a checkpoint's contents
+    (`read_checkpoint`); returns {"epoch", "step", "history"}."""
     device = next(model.parameters()).device
-    weights = load_file(folder / "model.safetensors", device=str(device))
-    model.load_state_dict(weights)
-    trainer = json.loads((folder / "trainer_state.json").read_text())
-    tensors = load_file(folder / "optimizer.safetensors", device=str(device))
+    model.load_state_dict(saved["weights"])
+    trainer = saved["trainer"]
+    tensors = {key: value.to(device) for key, value in saved["optimizer"].items()}
     current_names = _parameter_names(model, optimizer)
     saved_names = [g["params"] for g in trainer["param_groups"]]
     if saved_names != current_names:
@@ -143,7 +174,7 @@ def load_checkpoint(folder: Path, model, optimizer: torch.optim.Optimizer, scale
     optimizer.load_state_dict({"state": state, "param_groups": groups})
     if scaler is not None and trainer["scaler"] is not None:
         scaler.load_state_dict(trainer["scaler"])
-    restore_rng_state(load_file(folder / "rng.safetensors"), trainer["rng"])
+    restore_rng_state(saved["rng"], trainer["rng"])
     return {"epoch": trainer["epoch"], "step": trainer["step"], "history": trainer["history"]}
 
 

@@ -18,6 +18,7 @@ import torch
 from torch.utils.data import Dataset, Subset
 
 from gmpp_data.dataset import GraspDataset, dataset_info
+from gmpp_data.dataset.inspect import check_readable
 from gmpp_data.errors import GmppError
 
 # preprocessing settings that change what a model sees (the rest, e.g. chunk or compression, do not)
@@ -45,8 +46,10 @@ def _carve(count: int, fraction: float) -> int:
 
 
 def prepare_data(path: str, split: str, feature_set: str, val_fraction: float, val_by: str, seed: int, augment: bool) -> TrainingData:
-    """Open the split's training part and carve the validation set (deterministic for a seed)."""
+    """Open the split's training part and carve the validation set (deterministic for a seed). A damaged file is
+    refused here, before the run folder exists."""
     info = dataset_info(path)
+    check_readable(path)
     if split not in info["splits"]:
         held = [name[len("holdout_"):] for name in info["splits"] if name.startswith("holdout_")]
         raise GmppError(f"{path}: no split '{split}' (stored: {', '.join(sorted(info['splits']))}; hands that can be held out: {', '.join(held) or 'none'})")

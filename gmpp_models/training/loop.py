@@ -30,11 +30,12 @@ from torch.utils.data import DataLoader
 import gmpp_data
 from gmpp_data.dataset import collate_grasps
 from gmpp_data.errors import GmppError
+from gmpp_data.paths import atomic_write
 from gmpp_models.losses import combine, loss_terms, ranking_counts
 from gmpp_models.pretrained import from_pretrained, save_pretrained
 from gmpp_models.registry import create_model, model_config
 from gmpp_models.training import distributed
-from gmpp_models.training.checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, save_checkpoint
+from gmpp_models.training.checkpoint import latest_checkpoint, load_checkpoint, prune_checkpoints, resumable_checkpoint, save_checkpoint
 from gmpp_models.training.config import PATH_FIELDS, TrainConfig
 from gmpp_models.training.data import TrainingData, compatibility_problems, epoch_batches, prepare_data, to_device, validation_batches
 from gmpp_models.training.metrics import EpochSums, MetricsWriter
@@ -44,7 +45,8 @@ from gmpp_models.training.metrics import EpochSums, MetricsWriter
 class TrainCallbacks:
     """Progress hooks, called in the main process only.
 
-    on_start(summary): run summary (model, parameters, grasps, device, processes, epochs, resumed_from).
+    on_start(summary): run summary (model, parameters, grasps, device, processes, epochs, resumed_from, and
+        skipped_checkpoints: why each damaged checkpoint a resume passed over was passed over).
     on_epoch_start(epoch, steps): before each epoch (1-based epoch, steps in it).
     on_step(epoch, step, loss): after each optimiser step (this process's batch loss).
     on_epoch_end(row): the epoch's metrics row.
@@ -173,13 +175,18 @@ def _resolved_paths(config: TrainConfig) -> dict:
 def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device, dist_state) -> TrainResult:
     out = Path(config.out)
     checkpoints = out / "checkpoints"
-    existing = latest_checkpoint(checkpoints)
-    if existing is not None and not config.resume:
-        raise GmppError(f"{out} already holds a run (last checkpoint {existing.name}): pass --resume to continue it, or choose another --out")
-    if config.resume:
-        if existing is None:
+    existing, saved_state, skipped = None, None, []
+    if not config.resume:
+        if latest_checkpoint(checkpoints) is not None or any(checkpoints.glob("epoch_*")):
+            raise GmppError(f"{out} already holds a run (checkpoints in {checkpoints}): pass --resume to continue it, or choose another --out")
+    else:
+        if not any(checkpoints.glob("epoch_*")):
             raise GmppError(f"{out}: nothing to resume (no checkpoint in {checkpoints})")
-        saved_run = json.loads((out / "run.json").read_text())
+        existing, saved_state, skipped = resumable_checkpoint(checkpoints)
+        try:
+            saved_run = json.loads((out / "run.json").read_text())
+        except (OSError, ValueError) as error:
+            raise GmppError(f"{out / 'run.json'}: unreadable ({str(error)[:120]}), so the run's settings are unknown: start a new run") from None
         # the paths as resolved when the run started (a relative spelling was relative to that run's working folder)
         saved = TrainConfig(**{**saved_run["train_config"], **saved_run.get("resolved_paths", {})})
         changed = config.differences(saved)
@@ -207,7 +214,7 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
     if config.init_encoders and not config.resume:
         model.encoder_init = _init_encoders(model, config.init_encoders, data.spec)
     elif config.resume:
-        model.encoder_init = json.loads((existing / "config.json").read_text()).get("encoder_init")
+        model.encoder_init = saved_state["config"].get("encoder_init")
     model.data = data.spec
     model.training_info = {
         "command": config.command, "model": config.model, "epochs": epochs, "batch_size": batch_size, "lr": lr,
@@ -225,7 +232,7 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
 
     start_epoch, step, history, resumed_from = 1, 0, [], None
     if config.resume:
-        state = load_checkpoint(existing, model, optimizer, scaler)
+        state = load_checkpoint(saved_state, model, optimizer, scaler)
         start_epoch, step, history, resumed_from = state["epoch"] + 1, state["step"], state["history"], state["epoch"]
 
     writer = None
@@ -235,12 +242,12 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
         run = {"train_config": config.to_dict(), "resolved_paths": _resolved_paths(config), "resolved": model.training_info, "variant": config.model,
                "model_config": model_cfg.to_dict(), "data": data.spec, "tensorboard": writer.tensorboard_status,
                "versions": {"gmpp": gmpp_data.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()}}
-        (out / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+        atomic_write(out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
         if callbacks.on_start:
             callbacks.on_start({"model": config.model, "parameters": model.num_parameters(), "trainable": model.num_parameters(trainable_only=True),
                                 "train_grasps": data.spec["grasps"]["train"], "validation_grasps": data.spec["grasps"]["validation"],
                                 "device": str(device), "precision": precision, "processes": dist_state.world_size,
-                                "epochs": epochs, "batch_size": batch_size, "lr": lr, "resumed_from": resumed_from, "out": str(out),
+                                "epochs": epochs, "batch_size": batch_size, "lr": lr, "resumed_from": resumed_from, "skipped_checkpoints": skipped, "out": str(out),
                                 "tensorboard": writer.tensorboard_status})
 
     c = model_cfg
