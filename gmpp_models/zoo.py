@@ -26,8 +26,16 @@ REQUIRED = ("name", "model", "description", "paper", "license", "data", "command
 
 
 def zoo_dir() -> Path:
-    """The folder of zoo entries: $GMPP_ZOO, else the repository's zoo/."""
-    return Path(os.environ.get("GMPP_ZOO", Path(__file__).resolve().parents[1] / "zoo"))
+    """The folder of zoo entries: $GMPP_ZOO, else the installed package `gmpp_zoo` (the repository's zoo/ folder,
+    which a wheel carries as package data, and an editable install maps to the checkout's zoo/)."""
+    if "GMPP_ZOO" in os.environ:
+        return Path(os.environ["GMPP_ZOO"])
+    import importlib.util
+
+    spec = importlib.util.find_spec("gmpp_zoo")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(__file__).resolve().parents[1] / "zoo"  # a checkout on sys.path without installing it
 
 
 @dataclass(frozen=True)
