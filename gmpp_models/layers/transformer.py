@@ -11,13 +11,81 @@ Differences from DCP's code, none of which changes what the block computes beyon
 - LayerNorm is torch's (x - mean) / sqrt(var + eps) instead of DCP's (x - mean) / (std_unbiased + eps): a
   relative scale difference of 1/(2d) (0.1 % at d = 512) that the learnable gain absorbs;
 - queries and keys may have different widths (`key_dim`), which only the channel-token reading (A1b) needs.
+
+Memory (`recompute`, on by default): autograd would keep, besides what the block needs, each LayerNorm's output
+(saved by the projections that read it) and each attention's merged-heads copy (saved by the output projection)
+next to the LayerNorm's input and the attention output it is computed from. With `recompute` those saved tensors
+are stored as a recipe and recomputed in backward from what is kept anyway (a LayerNorm, a transpose copy: no
+matrix product), with the same operations on the same inputs, so outputs and gradients are bit for bit those
+without it (tests/test_transformer_memory.py); about 9 x 512 floats per point token less at the paper's configuration.
 """
 
 from __future__ import annotations
 
+import contextlib
+import threading
+import weakref
+
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+
+_RECIPES = threading.local()  # the recipes of the `recomputed` blocks now running, innermost last
+
+
+def _pack(saved: torch.Tensor):
+    if saved.layout == torch.strided:
+        storage = saved.untyped_storage().data_ptr()
+        for key, value in reversed(getattr(_RECIPES, "active", ())):
+            if key == storage:
+                return (value, saved.size(), saved.stride(), saved.storage_offset())
+    return saved
+
+
+def _unpack(packed):
+    if isinstance(packed, tuple):
+        make, size, stride, offset = packed
+        return make().as_strided(size, stride, offset)
+    return packed
+
+
+@contextlib.contextmanager
+def recomputed(tensor: torch.Tensor, recompute, enabled: bool = True):
+    """Inside the block, autograd saves views of `tensor` as a recipe instead of the tensor: `recompute()` (which
+    must return the same values) runs in backward when they are unpacked, once while the result is alive.
+
+    Only views of `tensor` (same storage) are affected, and only while the block runs (`tensor` is alive then,
+    so its storage cannot be reused by another tensor); everything else is saved as usual. Blocks nest (torch
+    applies only the innermost saved-tensor hooks, so every block's hooks consult all running blocks' recipes).
+    """
+    if not enabled or not torch.is_grad_enabled() or tensor.layout != torch.strided:
+        yield
+        return
+    cache = {"ref": None}
+
+    def value() -> torch.Tensor:
+        alive = cache["ref"]() if cache["ref"] is not None else None
+        if alive is None:
+            with torch.no_grad():
+                alive = recompute()
+            cache["ref"] = weakref.ref(alive)
+        return alive
+
+    if not hasattr(_RECIPES, "active"):
+        _RECIPES.active = []
+    _RECIPES.active.append((tensor.untyped_storage().data_ptr(), value))
+    try:
+        with torch.autograd.graph.saved_tensors_hooks(_pack, _unpack):
+            yield
+    finally:
+        _RECIPES.active.pop()
+
+
+def _norm(norm: nn.LayerNorm, x: torch.Tensor, recompute: bool):
+    """(LN(x), the context that saves LN(x) as 'recompute from x' for the layers reading it)."""
+    h = norm(x)
+    return h, recomputed(h, lambda: norm(x), recompute)
 
 
 class Attention(nn.Module):
@@ -28,6 +96,7 @@ class Attention(nn.Module):
 
     def __init__(self, dim: int, num_heads: int, key_dim: int | None = None):
         super().__init__()
+        self.recompute = True  # see the module doc: same values, less memory
         if dim % num_heads:
             raise ValueError(f"attention width {dim} is not divisible by {num_heads} heads")
         key_dim = dim if key_dim is None else key_dim
@@ -48,7 +117,9 @@ class Attention(nn.Module):
         q, k, v = split(self.query(x)), split(self.key(context)), split(self.value(context))
         mask = None if key_mask is None else key_mask.bool()[:, None, None, :]
         out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
-        return self.out(out.transpose(1, 2).reshape(batch, length, dim))
+        merged = out.transpose(1, 2).reshape(batch, length, dim)
+        with recomputed(merged, lambda: out.transpose(1, 2).reshape(batch, length, dim), self.recompute):
+            return self.out(merged)
 
 
 class FeedForward(nn.Module):
@@ -72,9 +143,13 @@ class EncoderLayer(nn.Module):
         self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-        h = self.norm_attention(x)
-        x = x + self.attention(h, h, mask)
-        return x + self.feed_forward(self.norm_ff(x))
+        recompute = self.attention.recompute
+        h, saving = _norm(self.norm_attention, x, recompute)
+        with saving:
+            x = x + self.attention(h, h, mask)
+        h, saving = _norm(self.norm_ff, x, recompute)
+        with saving:
+            return x + self.feed_forward(h)
 
 
 class DecoderLayer(nn.Module):
@@ -87,10 +162,16 @@ class DecoderLayer(nn.Module):
         self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
 
     def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None) -> torch.Tensor:
-        h = self.norm_self(x)
-        x = x + self.self_attention(h, h, x_mask)
-        x = x + self.cross_attention(self.norm_cross(x), memory, memory_mask)
-        return x + self.feed_forward(self.norm_ff(x))
+        recompute = self.self_attention.recompute
+        h, saving = _norm(self.norm_self, x, recompute)
+        with saving:
+            x = x + self.self_attention(h, h, x_mask)
+        h, saving = _norm(self.norm_cross, x, recompute)
+        with saving:
+            x = x + self.cross_attention(h, memory, memory_mask)
+        h, saving = _norm(self.norm_ff, x, recompute)
+        with saving:
+            return x + self.feed_forward(h)
 
 
 class Transformer(nn.Module):
@@ -115,7 +196,20 @@ class Transformer(nn.Module):
         memory = y
         for layer in self.encoder:
             memory = layer(memory, y_mask)
-        memory = self.encoder_norm(memory)
-        for layer in self.decoder:
-            x = layer(x, memory, x_mask, y_mask)
+        recompute = self.recompute
+        memory, saving = _norm(self.encoder_norm, memory, recompute)
+        with saving:  # the decoder's cross-attention keys and values read the normalised memory
+            for layer in self.decoder:
+                x = layer(x, memory, x_mask, y_mask)
         return self.decoder_norm(x)
+
+    @property
+    def recompute(self) -> bool:
+        """Whether saved LayerNorm outputs and merged-head copies are recomputed in backward (module doc)."""
+        return all(m.recompute for m in self.modules() if isinstance(m, Attention))
+
+    @recompute.setter
+    def recompute(self, value: bool) -> None:
+        for m in self.modules():
+            if isinstance(m, Attention):
+                m.recompute = bool(value)
