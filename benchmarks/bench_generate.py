@@ -31,6 +31,7 @@ from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_train import DenseGeoMatch, reference_batch  # noqa: E402  (the reference's layers, shared)
+from report import interleaved, median, spread, write_report  # noqa: E402
 
 from gmpp_data.hands import load_hand  # noqa: E402
 from gmpp_data.hands.poses import random_poses  # noqa: E402
@@ -63,85 +64,93 @@ def start_pose(hand, targets: np.ndarray) -> np.ndarray:
     return q
 
 
-def time_ik(hand, grasps: int, scipy_grasps: int, seed: int) -> dict:
+def time_ik(hand, grasps: int, scipy_grasps: int, seed: int, repeats: int) -> dict:
+    """Seconds per grasp of the batched solver (a warm-up, then `repeats` rounds of both presets in turn) and of
+    the scipy baseline (one solve each of `scipy_grasps` grasps: each solve is a repeat)."""
     q = random_poses(hand, grasps, seed)
     targets = hand.keypoint_positions(q)
     normals = np.zeros_like(targets)
-    rows = {}
-    for preset in ("geomatch", "gmpp"):
-        solve_ik(hand, targets[:2], normals[:2], IKConfig(preset=preset, normal_offset=0.0))  # warm-up
-        started = time.perf_counter()
-        result = solve_ik(hand, targets, normals, IKConfig(preset=preset, normal_offset=0.0))
-        rows[preset] = {"s_per_grasp": (time.perf_counter() - started) / grasps, "under_2mm": float(np.mean(result.rms < 0.002)),
-                        "median_mm": float(np.median(result.rms) * 1000)}
+    results = {}
+
+    def solve(preset):
+        results[preset] = solve_ik(hand, targets, normals, IKConfig(preset=preset, normal_offset=0.0))
+
+    times = interleaved({preset: (lambda p=preset: solve(p)) for preset in ("geomatch", "gmpp")}, repeats=repeats, warmup=1)
+    rows = {preset: {"times": [t / grasps for t in times[preset]], "under_2mm": float(np.mean(results[preset].rms < 0.002)),
+                     "median_mm": float(np.median(results[preset].rms) * 1000)} for preset in times}
     seconds, errors = [], []
     for i in range(scipy_grasps):
+        start = start_pose(hand, targets[i])  # set-up, outside the timer (gmpp computes its start inside its own)
         started = time.perf_counter()
-        _, rms = scipy_ik(hand, targets[i], start_pose(hand, targets[i]))
+        _, rms = scipy_ik(hand, targets[i], start)
         seconds.append(time.perf_counter() - started)
         errors.append(rms)
-    rows["scipy (reference)"] = {"s_per_grasp": float(np.median(seconds)), "under_2mm": float(np.mean(np.array(errors) < 0.002)),
-                                 "median_mm": float(np.median(errors) * 1000)}
+    rows["scipy (reference)"] = {"times": seconds, "under_2mm": float(np.mean(np.array(errors) < 0.002)), "median_mm": float(np.median(errors) * 1000)}
     return rows
 
 
 def time_contacts(hand_name: str, object_name: str, assets, repeats: int) -> dict:
+    """Seconds per grasp of contact prediction (gmpp's models, 4 ranks decoded per call) and of the reference
+    network's forward pass on the same 4 inputs, all in turn, `repeats` rounds after a warm-up. The reference's
+    sparse adjacencies are input data (its data loader makes them): built once, before any timer."""
     inputs = AssetInputs(assets, PAPER)
     hand, obj = inputs.hand(hand_name), inputs.object(object_name)
     config = GenerationConfig()
-    rows = {}
-    for name in ("geomatch", "geomatchpp_scratch"):
-        model = create_model(name).eval()
-        model_contacts(model, obj, hand, config)  # warm-up
-        started = time.perf_counter()
-        for _ in range(repeats):
-            model_contacts(model, obj, hand, config)
-        rows[name] = (time.perf_counter() - started) / repeats / len(config.ranks)
-    # the reference network: dense adjacencies, one forward pass over the 4 inputs
     from gmpp_data.dataset.torch_dataset import model_inputs
     from gmpp_data.morphology import FEATURE_NAMES
 
     sample = model_inputs(obj, hand, list(range(len(FEATURE_NAMES))))
     batch = {k: v[None].repeat(len(config.ranks), *([1] * v.dim())) for k, v in sample.items()}
     batch["top_contact_points"] = batch["object_points"][:, :6]
+    reference = reference_batch(batch)
     dense = DenseGeoMatch().eval()
-    with torch.no_grad():
-        reference = reference_batch(batch)
-        dense(reference)
-        started = time.perf_counter()
-        for _ in range(repeats):
-            dense(reference_batch(batch))
-        rows["reference (dense)"] = (time.perf_counter() - started) / repeats / len(config.ranks)
-    return rows
+    models = {name: create_model(name).eval() for name in ("geomatch", "geomatchpp_scratch")}
+
+    def run_reference():
+        with torch.no_grad():
+            dense(reference)
+
+    functions = {name: (lambda m=model: model_contacts(m, obj, hand, config)) for name, model in models.items()}
+    functions["reference (dense)"] = run_reference
+    times = interleaved(functions, repeats=repeats, warmup=1)
+    return {name: [t / len(config.ranks) for t in values] for name, values in times.items()}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--grasps", type=int, default=40, help="IK grasps per hand (one batch)")
-    parser.add_argument("--scipy-grasps", type=int, default=3, help="grasps the scipy baseline solves per hand (slow)")
-    parser.add_argument("--repeats", type=int, default=3, help="contact-prediction repeats")
+    parser.add_argument("--scipy-grasps", type=int, default=3, help="grasps the scipy baseline solves per hand (slow; at least 3)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed rounds after a warm-up")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     assets = os.environ.get("GMPP_ASSETS")
     hands = ("ezgripper", "barrett", "shadowhand") if assets else ("proc_pinch2", "proc_tri3", "proc_penta5")
     objects = ("contactdb+apple",) if assets else ("primitive+can",)
-    print(f"CPU, {args.threads} torch threads; hands {', '.join(hands)} ({'real assets' if assets else 'procedural: GMPP_ASSETS unset'})")
-    print("\nIK (targets from known poses), seconds per grasp:")
-    print(f"{'hand':<12} {'method':<18} {'s/grasp':>9} {'<2 mm':>7} {'median mm':>10} {'speed-up':>9}")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"CPU, {args.threads} torch threads; load average {load}; hands {', '.join(hands)} ({'real assets' if assets else 'procedural: GMPP_ASSETS unset'})")
+    header = ["stage", "hand", "method", "s/grasp, median (min-max)", "< 2 mm", "median residual (mm)", "speed-up (medians)"]
+    rows = []
     for name in hands:
         hand = load_hand(name, assets)
-        rows = time_ik(hand, args.grasps, args.scipy_grasps, seed=1)
-        base = rows["scipy (reference)"]["s_per_grasp"]
-        for method, row in rows.items():
-            print(f"{name:<12} {method:<18} {row['s_per_grasp']:>9.4f} {100 * row['under_2mm']:>6.0f}% {row['median_mm']:>10.3f} {base / row['s_per_grasp']:>8.1f}x")
-    print(f"\ncontact prediction on {objects[0]}, 4 grasps per object batched, seconds per grasp (paper size):")
-    print(f"{'hand':<12} {'model':<20} {'s/grasp':>9} {'vs reference':>13}")
+        ik = time_ik(hand, args.grasps, args.scipy_grasps, seed=1, repeats=args.repeats)
+        base = median(ik["scipy (reference)"]["times"])
+        for method, row in ik.items():
+            rows.append(["IK", name, method, spread(row["times"]), f"{100 * row['under_2mm']:.0f}%", f"{row['median_mm']:.3f}", f"{base / median(row['times']):.1f}x"])
+            print(" | ".join(rows[-1]), flush=True)
     for name in hands:
-        rows = time_contacts(name, objects[0], assets, args.repeats)
-        base = rows["reference (dense)"]
-        for method, seconds in rows.items():
-            print(f"{name:<12} {method:<20} {seconds:>9.4f} {base / seconds:>12.2f}x")
+        contacts = time_contacts(name, objects[0], assets, args.repeats)
+        base = median(contacts["reference (dense)"])
+        for method, values in contacts.items():
+            rows.append([f"contacts on {objects[0]}", name, method, spread(values), "", "", f"{base / median(values):.2f}x"])
+            print(" | ".join(rows[-1]), flush=True)
+    path = write_report("generate", f"{args.threads} torch threads, load average {load} at the start; IK: {args.grasps} targets from known poses per "
+                        f"hand, one batch per preset, a warm-up then {args.repeats} rounds of both presets in turn; the scipy baseline "
+                        f"solves {args.scipy_grasps} of them once each from the same start. Contacts: paper-size models, 4 grasps (ranks "
+                        f"0/20/50/100) per call, a warm-up then {args.repeats} rounds of every model in turn; the reference (dense) row is "
+                        f"one teacher-forced forward pass (less work than gmpp's decoding, so gmpp's speed-up is a lower bound) on "
+                        f"adjacencies built before timing (its data loader's work)", header, rows)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

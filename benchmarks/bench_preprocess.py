@@ -1,20 +1,23 @@
 """Preprocessing throughput and memory, with ratios against a per-grasp loop run in the same process.
 
-    python benchmarks/bench_preprocess.py --assets ../shared/assets/gendexgrasp/data [--grasps 512] [--rss]
+    python benchmarks/bench_preprocess.py --assets ../shared/assets/gendexgrasp/data [--grasps 3000] [--rss]
 
-1. grasps/s of the per-grasp computation (GeoMatch labels alone; labels + soft map + penetration), batched in
-   fixed chunks on one core, against a straightforward loop that calls the same functions once per grasp;
-2. grasps/s of the whole `preprocess` with 1 and 2 worker processes (the chunk phase, from the progress
-   callbacks), for the Shadow and the Allegro hand;
+1. grasps/s of the per-grasp computation on one core (GeoMatch labels alone; labels + soft map + penetration,
+   i.e. `_compute_chunk`), batched in one chunk, against a straightforward loop that calls the same functions once
+   per grasp, on the same grasps: a warm-up, then `--repeats` rounds that run both in turn;
+2. grasps/s of the whole `preprocess` (start-up included: reading the grasps, the hands' and objects' static
+   data, starting the workers) of `--grasps` grasps of three real hands on three objects (the issue's case), with
+   1 and 2 worker processes, alternating, `--repeats` times each;
 3. with --rss: peak RSS of `preprocess` runs of 2,000 and 20,000 grasps (each in a fresh subprocess), which
    must not grow with the number of grasps (streaming).
+
+Writes docs/benchmarks/preprocess.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -24,30 +27,42 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from gmpp_data.dataset.build import ChunkTask, PreprocessConfig, _compute_chunk, _init_worker, _worker_hand, hand_data, object_data, preprocess
-from gmpp_data.hands import load_hand
-from gmpp_data.hands.poses import poses_near_surface
-from gmpp_data.multidex import write_multidex
-from gmpp_data.objects import load_object
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from report import interleaved, median, spread, write_report  # noqa: E402
 
-OBJECTS = ["contactdb+apple", "ycb+baseball", "contactdb+mug", "ycb+pear"]
+from gmpp_data.dataset.build import ChunkTask, PreprocessConfig, _compute_chunk, _init_worker, _worker_hand, hand_data, object_data, preprocess  # noqa: E402
+from gmpp_data.hands import load_hand  # noqa: E402
+from gmpp_data.hands.poses import poses_near_surface  # noqa: E402
+from gmpp_data.multidex import write_multidex  # noqa: E402
+from gmpp_data.objects import load_object  # noqa: E402
 
-
-def make_grasps(hand, assets, count: int, folder: Path) -> Path:
-    per = count // len(OBJECTS)
-    q = np.concatenate([poses_near_surface(hand, load_object(o, assets).mesh, per, i) for i, o in enumerate(OBJECTS)])
-    names = [o for o in OBJECTS for _ in range(per)]
-    return write_multidex(folder / hand.name / f"{hand.name}.pt", q, names, [hand.name] * len(names))
+OBJECTS = ["contactdb+apple", "ycb+baseball", "contactdb+mug"]
+HANDS = ["shadowhand", "allegro", "barrett"]
 
 
-def per_grasp_rates(hand, assets, count: int) -> dict:
+def grasps_of(hand, assets, count: int) -> tuple[np.ndarray, list[str]]:
+    per = [count // len(OBJECTS) + (i < count % len(OBJECTS)) for i in range(len(OBJECTS))]
+    q = np.concatenate([poses_near_surface(hand, load_object(o, assets).mesh, n, i) for i, (o, n) in enumerate(zip(OBJECTS, per))])
+    return q.astype(np.float32), [o for o, n in zip(OBJECTS, per) for _ in range(n)]
+
+
+def make_source(assets, count: int, folder: Path) -> Path:
+    """MultiDex files of `count` grasps split over HANDS and OBJECTS."""
+    for i, name in enumerate(HANDS):
+        hand = load_hand(name, assets)
+        q, names = grasps_of(hand, assets, count // len(HANDS) + (i < count % len(HANDS)))
+        write_multidex(folder / name / f"{name}.pt", q, names, [name] * len(names))
+    return folder
+
+
+def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
+    """Seconds for `count` grasps: batched (one chunk) and a per-grasp loop, labels alone and everything."""
     config = PreprocessConfig()
     data = hand_data(hand, config)
     objects = [object_data(o, assets, config) for o in OBJECTS]
     _init_worker({hand.name: _worker_hand(data)}, [(o.points, o.normals) for o in objects], config)
-    per = count // len(OBJECTS)
-    q = np.concatenate([poses_near_surface(hand, load_object(o, assets).mesh, per, i) for i, o in enumerate(OBJECTS)]).astype(np.float32)
-    index = np.repeat(np.arange(len(OBJECTS)), per)
+    q, names = grasps_of(hand, assets, count)
+    index = np.array([OBJECTS.index(n) for n in names])
     from gmpp_data.contacts import keypoint_contacts
     from gmpp_data.dataset import build
 
@@ -60,44 +75,19 @@ def per_grasp_rates(hand, assets, count: int) -> dict:
             keypoints = entry["kinematics"].transform_points(torch.as_tensor(q[rows]), entry["keypoint_link"], entry["keypoint_local"])
             keypoint_contacts(keypoints, state["object_points"][torch.as_tensor(index[rows])])
 
-    rates = {}
-    loop_count = min(count, 64)
-    start = time.perf_counter()
-    for i in range(loop_count):
-        labels(slice(i, i + 1))
-    rates["labels_loop"] = loop_count / (time.perf_counter() - start)
-    start = time.perf_counter()
-    for first in range(0, count, config.chunk):
-        labels(slice(first, first + config.chunk))
-    rates["labels_batched"] = count / (time.perf_counter() - start)
-    loop_count = min(count, 16)
-    start = time.perf_counter()
-    for i in range(loop_count):
-        _compute_chunk(ChunkTask(hand.name, i, q[i:i + 1], index[i:i + 1]))
-    rates["full_loop"] = loop_count / (time.perf_counter() - start)
-    start = time.perf_counter()
-    for first in range(0, count, config.chunk):
-        _compute_chunk(ChunkTask(hand.name, first, q[first:first + config.chunk], index[first:first + config.chunk]))
-    rates["full_batched"] = count / (time.perf_counter() - start)
-    return rates
+    functions = {
+        "labels batched": lambda: labels(slice(0, count)),
+        "labels loop": lambda: [labels(slice(i, i + 1)) for i in range(count)],
+        "full batched": lambda: _compute_chunk(ChunkTask(hand.name, 0, q, index)),
+        "full loop": lambda: [_compute_chunk(ChunkTask(hand.name, i, q[i:i + 1], index[i:i + 1])) for i in range(count)],
+    }
+    return interleaved(functions, repeats=repeats, warmup=1)
 
 
-def preprocess_rate(source: Path, assets, workers: int, out: Path) -> tuple[float, float]:
-    """(grasps/s from the start of the grasp phase, steady-state grasps/s after the first chunk: without the
-    workers' start-up)."""
-    marks = {"chunks": []}
-
-    def on_start(total, done):
-        marks["start"], marks["total"] = time.perf_counter(), total
-
-    def on_chunk(rows):
-        marks["chunks"].append((time.perf_counter(), rows))
-
-    preprocess(source, out, assets, workers=workers, overwrite=True, on_start=on_start, on_chunk=on_chunk)
-    end = marks["chunks"][-1][0]
-    first_time, first_rows = marks["chunks"][0]
-    steady = (marks["total"] - first_rows) / max(end - first_time, 1e-9)
-    return marks["total"] / (end - marks["start"]), steady
+def preprocess_seconds(source: Path, assets, workers: int, out: Path) -> float:
+    started = time.perf_counter()
+    preprocess(source, out, assets, workers=workers, overwrite=True)
+    return time.perf_counter() - started
 
 
 def peak_rss(source: Path, assets, out: Path) -> float:
@@ -114,31 +104,46 @@ def peak_rss(source: Path, assets, out: Path) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--assets", default=os.environ.get("GMPP_ASSETS"), type=Path)
-    parser.add_argument("--grasps", type=int, default=512)
+    parser.add_argument("--grasps", type=int, default=3000, help="grasps of the whole-preprocess runs (over three hands)")
+    parser.add_argument("--chunk-grasps", type=int, default=64, help="grasps of the per-grasp comparison")
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--rss", action="store_true", help="also measure peak RSS for 2,000 and 20,000 grasps")
     args = parser.parse_args()
     if args.assets is None:
         sys.exit("needs --assets or GMPP_ASSETS (a GenDexGrasp data folder)")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"load average {load} at the start; {args.repeats} timed rounds after a warm-up, median (min-max)")
+    header = ["what", "grasps", "seconds, median (min-max)", "grasps/s (median)", "ratio"]
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for name in ("shadowhand", "allegro"):
-            hand = load_hand(name, args.assets)
-            rates = per_grasp_rates(hand, args.assets, args.grasps)
-            print(f"{name}: one core, {args.grasps} grasps")
-            print(f"  GeoMatch labels   batched {rates['labels_batched']:8.0f} grasps/s  per-grasp loop {rates['labels_loop']:7.0f}  ratio {rates['labels_batched'] / rates['labels_loop']:5.1f} x")
-            print(f"  labels+soft+pen.  batched {rates['full_batched']:8.0f} grasps/s  per-grasp loop {rates['full_loop']:7.0f}  ratio {rates['full_batched'] / rates['full_loop']:5.1f} x")
-            source = tmp / f"src_{name}"
-            make_grasps(hand, args.assets, args.grasps * 8, source)
-            one, one_steady = preprocess_rate(source, args.assets, 1, tmp / "one.h5")
-            two, two_steady = preprocess_rate(source, args.assets, 2, tmp / "two.h5")
-            print(f"  preprocess, {args.grasps * 8} grasps: 1 worker {one:6.0f} grasps/s, 2 workers {two:6.0f} grasps/s (with start-up), speed-up {two / one:4.2f} x")
-            print(f"  steady state       : 1 worker {one_steady:6.0f} grasps/s, 2 workers {two_steady:6.0f} grasps/s, speed-up {two_steady / one_steady:4.2f} x")
+            times = per_grasp_times(load_hand(name, args.assets), args.assets, args.chunk_grasps, args.repeats)
+            for what in ("labels", "full"):
+                batched, loop = median(times[f"{what} batched"]), median(times[f"{what} loop"])
+                label = "GeoMatch labels" if what == "labels" else "labels + soft map + penetration"
+                rows.append([f"{name}: {label}, batched, one core", str(args.chunk_grasps), spread(times[f"{what} batched"]), f"{args.chunk_grasps / batched:.0f}", f"{loop / batched:.1f}x the loop"])
+                rows.append([f"{name}: {label}, per-grasp loop, one core", str(args.chunk_grasps), spread(times[f"{what} loop"]), f"{args.chunk_grasps / loop:.0f}", ""])
+                print(" | ".join(rows[-2]), "\n" + " | ".join(rows[-1]), flush=True)
+        source = make_source(args.assets, args.grasps, tmp / "src")
+        runs = interleaved({workers: (lambda w=workers: preprocess_seconds(source, args.assets, w, tmp / f"w{w}.h5")) for workers in (1, 2)},
+                           repeats=args.repeats, warmup=0)
+        for workers, seconds in runs.items():
+            ratio = f"{median(runs[1]) / median(seconds):.2f}x 1 worker" if workers == 2 else ""
+            rows.append([f"`preprocess --workers {workers}`, {', '.join(HANDS)} on {len(OBJECTS)} objects, start-up included", str(args.grasps),
+                         spread(seconds), f"{args.grasps / median(seconds):.0f}", ratio])
+            print(" | ".join(rows[-1]), flush=True)
         if args.rss:
-            hand = load_hand("allegro", args.assets)
             for count in (2000, 20000):
-                source = tmp / f"rss_{count}"
-                make_grasps(hand, args.assets, count, source)
-                print(f"peak RSS, allegro, {count:6d} grasps: {peak_rss(source, args.assets, tmp / 'rss.h5'):7.0f} MB")
+                source = make_source(args.assets, count, tmp / f"rss_{count}")
+                rows.append([f"peak RSS (MB) of `preprocess`, one worker", str(count), f"{peak_rss(source, args.assets, tmp / 'rss.h5'):.0f}", "", ""])
+                print(" | ".join(rows[-1]), flush=True)
+    path = write_report("preprocess", f"Load average {load} at the start. Per-grasp rows: one torch thread, the same grasps (near the objects' "
+                        f"surfaces, `poses_near_surface`) batched in one chunk and in a loop of one-grasp calls of the same functions, "
+                        f"a warm-up then {args.repeats} rounds running both in turn. Whole-preprocess rows: wall seconds from the call to "
+                        f"the renamed output (reading, static data, worker start-up, grasps, writing), 1 and 2 workers alternating, "
+                        f"{args.repeats} runs each", header, rows)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -3,21 +3,23 @@ configuration (S_O = 2048, S_G = 1000, k = 8, 512-d), against a faithful re-impl
 reference's dense-adjacency GeoMatch (geomatch.md §3: sparse COO adjacencies turned dense, 2048 x 2048 per
 sample, at every graph convolution), for the same forward + backward + Adam step.
 
-    python benchmarks/bench_train.py                      # batches 1 4 16 64 (+ 32 for the GeoMatch++ target)
-    python benchmarks/bench_train.py --batches 4 --models geomatch "reference (dense)" --threads 1
+    python benchmarks/bench_train.py                      # batches 4 32 64, every row, 3 rounds; writes docs/benchmarks/train.md
+    python benchmarks/bench_train.py --batches 32 --rss-only 64 --models geomatch geomatchpp --threads 2
 
 Rows: the dense reference; geomatch (fp32); geomatch low-memory (checkpoint_heads=16 and
 checkpoint_encoders: activations of the heads and the graph convolutions recomputed in backward); geomatch under CPU bf16 autocast (not comparable with the
 fp32 reference, shown because CPUs with AMX run it about twice as fast); geomatchpp (frozen encoders).
 
-Every (batch size, model) run is a fresh child process of this script, so its peak RSS is its own; the
-models alternate `--repeats` times per batch size and each keeps its fastest run (load on a shared machine
-drifts). Ratios are against the reference row of the same batch size. Batches are synthetic clouds of the right shapes with scipy kNN graphs, so no
+Per batch size, one child process builds every row's model and batch, runs a warm-up step of each, then
+`--repeats` rounds of one step per row in turn (load on a shared machine drifts: every row sees it alike), and
+reports the median and the range; each row's peak RSS comes from a fresh child process of its own. Ratios are
+of medians, against the reference row (or geomatch) of the same batch size. Batches are synthetic clouds of the right shapes with scipy kNN graphs, so no
 dataset is needed. Before timing, the dense baseline is checked to compute what `geomatch_reference`
 computes (same weights, outputs compared).
 
 Targets (issue #6): geomatch >= 3x the reference's samples/s at batch 64 and >= 1.5x at batch 4, with <= 1/4
-of its peak RSS at batch 64; a geomatchpp step at batch 32 within 6x of geomatch's.
+of its peak RSS at batch 64. Issue #24: a geomatchpp step at batch 32 within 3x of geomatch's, its peak RSS at
+batch 64 within 1.5x of geomatch's.
 """
 
 from __future__ import annotations
@@ -36,6 +38,9 @@ from torch import nn
 
 from gmpp_models import create_model, synthetic_batch
 from gmpp_models.losses import geomatch_loss
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from report import interleaved, median, spread, write_report  # noqa: E402
 
 
 # ------------------------------------------------------------------------------ the reference, densely
@@ -163,13 +168,13 @@ def peak_rss_gb() -> float:
     return float("nan")
 
 
-def time_steps(kind: str, batch_size: int, steps: int) -> dict:
-    """Seconds per forward + backward + clip + Adam step (after one warm-up step) and the peak RSS."""
+def make_step(kind: str, batch_size: int):
+    """A forward + backward + clip + Adam step of one row's model on a synthetic batch (built here, outside any timer)."""
     name, overrides, precision = VARIANTS[kind]
     torch.manual_seed(0)
     batch = synthetic_batch(batch_size, 2048, 1000, knn=8, seed=batch_size)
     if name == "reference":
-        model, batch = DenseGeoMatch(), reference_batch(batch)
+        model, batch = DenseGeoMatch(), reference_batch(batch)  # the dense adjacency is input data, built once
     else:
         model = create_model(name, **overrides)
     model.train()
@@ -185,24 +190,31 @@ def time_steps(kind: str, batch_size: int, steps: int) -> dict:
         torch.nn.utils.clip_grad_value_(parameters, 1.0)
         optimizer.step()
 
+    return step
+
+
+def child_times(batch_size: int, kinds: list[str], repeats: int) -> None:
+    """Seconds per step of every row, in this one process: a warm-up step each, then `repeats` rounds of one
+    step per row in turn."""
+    steps = {kind: make_step(kind, batch_size) for kind in kinds}
+    times = interleaved(steps, repeats=repeats, warmup=1)
+    print("RESULT " + json.dumps({"batch": batch_size, "times": times}), flush=True)
+
+
+def child_rss(batch_size: int, kind: str) -> None:
+    """Peak RSS of one row alone (a warm-up step and one more: the optimizer state exists from the first)."""
+    step = make_step(kind, batch_size)
     step()
-    started = time.perf_counter()
-    for _ in range(steps):
-        step()
-    seconds = (time.perf_counter() - started) / steps
-    return {"model": kind, "batch": batch_size, "s_per_step": seconds, "peak_rss_gb": peak_rss_gb()}
+    step()
+    print("RESULT " + json.dumps({"batch": batch_size, "model": kind, "peak_rss_gb": peak_rss_gb()}), flush=True)
 
 
-def child(batch_size: int, kind: str, steps: int) -> None:
-    print("RESULT " + json.dumps(time_steps(kind, batch_size, steps)), flush=True)
-
-
-def run_child(batch_size: int, kind: str, args) -> dict | None:
-    command = [sys.executable, __file__, "--child", str(batch_size), "--steps", str(args.steps), "--threads", str(args.threads), "--models", kind]
+def run_child(arguments: list[str], threads: int) -> dict | None:
+    command = [sys.executable, __file__, "--threads", str(threads)] + arguments
     output = subprocess.run(command, capture_output=True, text=True, check=False)
     lines = [line for line in output.stdout.splitlines() if line.startswith("RESULT ")]
     if output.returncode or not lines:
-        print(f"batch {batch_size} {kind}: child failed ({output.returncode}): {output.stderr.strip().splitlines()[-1:]}", flush=True)
+        print(f"{' '.join(arguments)}: child failed ({output.returncode}): {output.stderr.strip().splitlines()[-1:]}", flush=True)
         return None
     return json.loads(lines[-1][len("RESULT "):])
 
@@ -210,46 +222,59 @@ def run_child(batch_size: int, kind: str, args) -> dict | None:
 # ------------------------------------------------------------------------------ driver
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--batches", type=int, nargs="+", default=[1, 4, 16, 64])
-    parser.add_argument("--pp-batch", type=int, default=32, help="extra batch size for the GeoMatch++ vs GeoMatch target (0: none)")
+    parser.add_argument("--batches", type=int, nargs="+", default=[4, 32, 64])
     parser.add_argument("--models", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), help="rows to run")
-    parser.add_argument("--steps", type=int, default=1, help="timed steps per run (after one warm-up step)")
-    parser.add_argument("--repeats", type=int, default=2, help="alternating runs per model; the fastest is kept")
+    parser.add_argument("--repeats", type=int, default=3, help="timed rounds after a warm-up step (rows alternate within a round)")
+    parser.add_argument("--rss-only", type=int, nargs="*", default=[], help="batch sizes measured for peak RSS only (no timing)")
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
-    parser.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--no-report", action="store_true", help="do not write docs/benchmarks/train.md")
+    parser.add_argument("--child-times", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--child-rss", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    if args.child is not None:
-        child(args.child, args.models[0], args.steps)
+    if args.child_times is not None:
+        child_times(args.child_times, args.models, args.repeats)
+        return
+    if args.child_rss is not None:
+        child_rss(args.child_rss, args.models[0])
         return
 
-    print(f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.2f} "
-          f"(other work on the machine makes timings noisy; each model keeps its fastest of {args.repeats} alternating runs)")
-    print(f"dense baseline vs gmpp geomatch_reference, same weights: max |output difference| {check_baseline_matches_geomatch_reference():.1e}")
-    plan = [(b, args.models) for b in args.batches]
-    if args.pp_batch and args.pp_batch not in args.batches:
-        plan.append((args.pp_batch, [m for m in ("geomatch", "geomatchpp") if m in args.models]))
-    results = []
-    print(f"{'batch':>5}  {'model':24s} {'s/step':>8} {'samples/s':>9} {'peak RSS':>9}  ratios")
-    for batch_size, models in sorted(plan):
-        by: dict[str, dict] = {}
-        for _ in range(args.repeats):  # alternate the models: load on a shared machine drifts
-            for kind in models:
-                row = run_child(batch_size, kind, args)
-                if row and (kind not in by or row["s_per_step"] < by[kind]["s_per_step"]):
-                    by[kind] = row
-        rows = [{**r, "samples_per_s": r["batch"] / r["s_per_step"]} for r in by.values()]
-        by = {r["model"]: r for r in rows}
-        results += rows
-        for r in rows:
+    started_load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs; load average {started_load}; "
+          f"a warm-up step, then {args.repeats} rounds of one step per model in turn, in one process per batch size; "
+          f"peak RSS of each model alone in its own process")
+    difference = check_baseline_matches_geomatch_reference()
+    print(f"dense baseline vs gmpp geomatch_reference, same weights: max |output difference| {difference:.1e}")
+    rows, header = [], ["batch", "model", "s/step, median (min-max)", "samples/s", "peak RSS (GB)", "ratios"]
+    print(" | ".join(header))
+    for batch_size in sorted(set(args.batches) | set(args.rss_only)):
+        timed = batch_size in args.batches
+        times = run_child(["--child-times", str(batch_size), "--repeats", str(args.repeats), "--models", *args.models], args.threads) if timed else None
+        rss = {kind: (run_child(["--child-rss", str(batch_size), "--models", kind], args.threads) or {}).get("peak_rss_gb", float("nan")) for kind in args.models}
+        medians = {kind: median(times["times"][kind]) for kind in args.models} if times else {}
+        for kind in args.models:
             ratios = []
-            if "reference (dense)" in by and r["model"] != "reference (dense)":
-                ref = by["reference (dense)"]
-                ratios.append(f"{r['samples_per_s'] / ref['samples_per_s']:.2f}x reference samples/s, {r['peak_rss_gb'] / ref['peak_rss_gb']:.2f}x its RSS")
-            if r["model"] == "geomatchpp" and "geomatch" in by:
-                ratios.append(f"step {r['s_per_step'] / by['geomatch']['s_per_step']:.2f}x geomatch's")
-            print(f"{batch_size:5d}  {r['model']:24s} {r['s_per_step']:8.3f} {r['samples_per_s']:9.2f} {r['peak_rss_gb']:6.2f} GB  {'; '.join(ratios)}", flush=True)
-    print("JSON " + json.dumps(results))
+            if "reference (dense)" in args.models and kind != "reference (dense)":
+                ref = "reference (dense)"
+                if medians:
+                    ratios.append(f"{medians[ref] / medians[kind]:.2f}x reference samples/s")
+                ratios.append(f"{rss[kind] / rss[ref]:.2f}x its RSS")
+            if kind.startswith("geomatchpp") and "geomatch" in args.models:
+                if medians:
+                    ratios.append(f"step {medians[kind] / medians['geomatch']:.2f}x geomatch's")
+                ratios.append(f"RSS {rss[kind] / rss['geomatch']:.2f}x geomatch's")
+            row = [str(batch_size), kind, spread(times["times"][kind]) if times else "-",
+                   f"{batch_size / medians[kind]:.2f}" if medians else "-", f"{rss[kind]:.2f}", "; ".join(ratios)]
+            rows.append(row)
+            print(" | ".join(row), flush=True)
+    if not args.no_report:
+        path = write_report("train", f"Forward + backward + gradient clip + Adam at the paper configuration (S_O 2048, S_G 1000, k 8, 512-d), "
+                            f"synthetic batches, {args.threads} torch thread(s); per batch size one process runs a warm-up step of every "
+                            f"model, then {args.repeats} rounds of one step per model in turn (median, min-max); peak RSS (VmHWM) of each "
+                            f"model alone in a fresh process after two steps. Load average at the start {started_load}. The dense "
+                            f"reference gets its adjacencies as input (built before timing); it matches geomatch_reference to {difference:.0e}",
+                            header, rows)
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -30,3 +30,34 @@ def write_report(name: str, setting: str, header: list[str], rows: list[list[str
     path = DOCS / f"{name}.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def spread(values) -> str:
+    """'median (min-max)' of timings, 3 significant digits."""
+    values = sorted(values)
+    median = values[len(values) // 2] if len(values) % 2 else 0.5 * (values[len(values) // 2 - 1] + values[len(values) // 2])
+    return f"{median:.3g} ({values[0]:.3g}-{values[-1]:.3g})"
+
+
+def median(values) -> float:
+    values = sorted(values)
+    n = len(values)
+    return values[n // 2] if n % 2 else 0.5 * (values[n // 2 - 1] + values[n // 2])
+
+
+def interleaved(functions: dict, repeats: int = 3, warmup: int = 1, clock=None) -> dict[str, list[float]]:
+    """Seconds of each of `functions` (name -> callable), `warmup` untimed calls each, then `repeats` rounds
+    that call every function once in turn (so that drifting load on a shared machine hits all of them alike)."""
+    import time
+
+    clock = clock or time.perf_counter
+    for function in functions.values():
+        for _ in range(warmup):
+            function()
+    times = {name: [] for name in functions}
+    for _ in range(repeats):
+        for name, function in functions.items():
+            started = clock()
+            function()
+            times[name].append(clock() - started)
+    return times
