@@ -8,6 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from gmpp_models import create_model, synthetic_batch
+from gmpp_models.layers import transformer
 from gmpp_models.layers.transformer import Transformer
 from gmpp_models.losses import geomatch_loss
 
@@ -41,17 +42,21 @@ def plain_transformer(t: Transformer, x, y, x_mask=None, y_mask=None):
     return t.decoder_norm(x)
 
 
-def saved_bytes(function) -> int:
+def saved_bytes(function, monkeypatch) -> int:
+    """Bytes of the distinct storages autograd keeps for backward while `function` runs (inside the transformers'
+    recompute blocks torch applies only their hooks, so those are wrapped too)."""
     storages = {}
 
-    def pack(t):
-        if t.layout == torch.strided and t.requires_grad is False and t.grad_fn is None and t.is_leaf and isinstance(t, torch.nn.Parameter):
-            return t
-        storages[t.untyped_storage().data_ptr()] = t.untyped_storage().nbytes()
+    def count(t):
+        if isinstance(t, torch.Tensor) and not isinstance(t, torch.nn.Parameter) and t.layout == torch.strided:
+            storages[t.untyped_storage().data_ptr()] = t.untyped_storage().nbytes()
         return t
 
-    with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
+    inner = transformer._pack
+    monkeypatch.setattr(transformer, "_pack", lambda t: count(inner(t)))
+    with torch.autograd.graph.saved_tensors_hooks(count, lambda t: t):
         function()
+    monkeypatch.setattr(transformer, "_pack", inner)
     return sum(storages.values())
 
 
@@ -63,13 +68,13 @@ def test_transformer_equals_the_plain_formulation_with_and_without_recompute(mas
     x_mask = torch.rand(3, 50) > 0.2 if masks else None
     y_mask = torch.tensor([[True] * 7, [True] * 4 + [False] * 3, [True] * 2 + [False] * 5]) if masks else None
     results = []
-    for mode in ("plain", False, True):
+    for mode in ("plain", False, True, "projections"):
         for p in list(t.parameters()) + [x, y]:
             p.grad = None
         if mode == "plain":
             out = plain_transformer(t, x, y, x_mask, y_mask)
         else:
-            t.recompute = mode
+            t.recompute, t.recompute_projections = bool(mode), mode == "projections"
             out = t(x, y, x_mask, y_mask)
         (out * torch.linspace(-1, 1, out.numel()).view_as(out)).sum().backward()
         results.append((out.detach(), [p.grad.clone() for p in list(t.parameters()) + [x, y]]))
@@ -78,23 +83,25 @@ def test_transformer_equals_the_plain_formulation_with_and_without_recompute(mas
         assert all(torch.equal(a, b) for a, b in zip(grads, results[0][1]))
 
 
-def test_geomatchpp_training_outputs_and_gradients_unchanged_and_memory_lower():
+def test_geomatchpp_training_outputs_and_gradients_unchanged_and_memory_lower(monkeypatch):
     batch = synthetic_batch(2, 256, 120, seed=4)
     runs = {}
-    for recompute in (False, True):
+    for recompute in (False, True, "projections"):
         torch.manual_seed(0)
-        model = create_model("geomatchpp_small").train()
+        model = create_model("geomatchpp_small", checkpoint_transformers=recompute == "projections").train()
         for module in (model.object_transformer, model.morphology_transformer):
-            module.recompute = recompute
+            module.recompute = bool(recompute)
         outputs = {}
 
         def forward():
             outputs.update(model(batch))
 
-        saved = saved_bytes(forward)
+        saved = saved_bytes(forward, monkeypatch)
         geomatch_loss(outputs, batch).backward()
         runs[recompute] = (outputs, {n: p.grad for n, p in model.named_parameters() if p.grad is not None}, saved)
-    (out_a, grad_a, saved_a), (out_b, grad_b, saved_b) = runs[False], runs[True]
-    assert all(torch.equal(out_a[k], out_b[k]) for k in out_a)
-    assert grad_a.keys() == grad_b.keys() and all(torch.equal(grad_a[k], grad_b[k]) for k in grad_a)
-    assert saved_b < saved_a
+    out_a, grad_a, saved_a = runs[False]
+    for key in (True, "projections"):
+        out_b, grad_b, _ = runs[key]
+        assert all(torch.equal(out_a[k], out_b[k]) for k in out_a)
+        assert grad_a.keys() == grad_b.keys() and all(torch.equal(grad_a[k], grad_b[k]) for k in grad_a)
+    assert runs["projections"][2] < runs[True][2] < saved_a

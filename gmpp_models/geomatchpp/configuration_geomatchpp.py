@@ -32,6 +32,9 @@ class GeoMatchPPConfig(GraspModelConfig):
         max_nodes: S_M, padded morphology graph size (32).
         num_heads, ff_dim, num_blocks: DCP's 4 heads, feed-forward 1024, one encoder and one decoder block.
         mask_padding: key-padding masks on padded morphology nodes (A9); False = the paper as written.
+        checkpoint_transformers: also recompute the transformers' q, k, v and feed-forward hidden layers in
+            backward (their matrix products run twice): the same outputs and gradients, about 40 % less
+            transformer activation memory, about 20 % more transformer compute in backward.
     """
 
     model_type = "geomatchpp"
@@ -47,6 +50,7 @@ class GeoMatchPPConfig(GraspModelConfig):
     ff_dim: int = 1024
     num_blocks: int = 1
     mask_padding: bool = True
+    checkpoint_transformers: bool = False
     lr: float = 5e-5
     epochs: int = 150
     batch_size: int = 32
@@ -59,7 +63,7 @@ class GeoMatchPPConfig(GraspModelConfig):
     def validate(self) -> None:
         super().validate()
         self._positive_int("max_nodes", "num_heads", "ff_dim", "num_blocks")
-        for name in ("use_morphology", "mask_padding"):
+        for name in ("use_morphology", "mask_padding", "checkpoint_transformers"):
             if not isinstance(getattr(self, name), bool):
                 self._fail(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.feature_set not in FEATURE_SETS:

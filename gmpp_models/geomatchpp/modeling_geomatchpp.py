@@ -57,6 +57,9 @@ class GeoMatchPP(GraspModel):
         self.gripper_proj = nn.Linear(e, c.proj_dim, bias=False)
         condition_dim = c.proj_dim * (2 if c.use_morphology else 1)
         self.ar_heads = ARHeads(c.num_keypoints, c.proj_dim, condition_dim, c.ar_hidden, c.ar_layers, c.checkpoint_heads, c.ar_geometry)
+        for name in ("object_transformer", "morphology_transformer", "gripper_transformer"):
+            if hasattr(self, name):
+                getattr(self, name).recompute_projections = c.checkpoint_transformers
         if c.encoders == "frozen":
             for name in ENCODER_MODULES:
                 getattr(self, name).requires_grad_(False)

@@ -18,6 +18,9 @@ next to the LayerNorm's input and the attention output it is computed from. With
 are stored as a recipe and recomputed in backward from what is kept anyway (a LayerNorm, a transpose copy: no
 matrix product), with the same operations on the same inputs, so outputs and gradients are bit for bit those
 without it (tests/test_transformer_memory.py); about 9 x 512 floats per point token less at the paper's configuration.
+`recompute_projections` (GeoMatch++'s `checkpoint_transformers`) also stores q, k, v and the feed-forward's
+hidden layer as recipes: their matrix products run again in backward, for another 5 x 512 + 1024 floats per
+token less.
 """
 
 from __future__ import annotations
@@ -83,9 +86,19 @@ def recomputed(tensor: torch.Tensor, recompute, enabled: bool = True):
 
 
 def _norm(norm: nn.LayerNorm, x: torch.Tensor, recompute: bool):
-    """(LN(x), the context that saves LN(x) as 'recompute from x' for the layers reading it)."""
+    """(LN(x), the context that saves LN(x) as 'recompute from x' for the layers reading it, that recipe)."""
     h = norm(x)
-    return h, recomputed(h, lambda: norm(x), recompute)
+
+    def remake() -> torch.Tensor:
+        return norm(x)
+
+    return h, recomputed(h, remake, recompute), remake
+
+
+def _remade(layer: nn.Module, x: torch.Tensor, remake, enabled: bool):
+    """(layer(x), a context that saves layer(x) as 'layer(remake())': a matrix product again in backward)."""
+    y = layer(x)
+    return y, recomputed(y, lambda: layer(remake()), enabled and remake is not None)
 
 
 class Attention(nn.Module):
@@ -97,6 +110,7 @@ class Attention(nn.Module):
     def __init__(self, dim: int, num_heads: int, key_dim: int | None = None):
         super().__init__()
         self.recompute = True  # see the module doc: same values, less memory
+        self.recompute_projections = False  # also q, k, v from their inputs (three matrix products more in backward)
         if dim % num_heads:
             raise ValueError(f"attention width {dim} is not divisible by {num_heads} heads")
         key_dim = dim if key_dim is None else key_dim
@@ -106,17 +120,23 @@ class Attention(nn.Module):
         self.value = nn.Linear(key_dim, dim)
         self.out = nn.Linear(dim, dim)
 
-    def forward(self, x: torch.Tensor, context: torch.Tensor, key_mask: torch.Tensor | None = None) -> torch.Tensor:
-        """x (B, Lq, dim) attends to context (B, Lk, key_dim); key_mask (B, Lk) bool, True = attend."""
+    def forward(self, x: torch.Tensor, context: torch.Tensor, key_mask: torch.Tensor | None = None, remake_x=None, remake_context=None) -> torch.Tensor:
+        """x (B, Lq, dim) attends to context (B, Lk, key_dim); key_mask (B, Lk) bool, True = attend.
+        remake_x, remake_context: recipes of x and context, for `recompute_projections`."""
         batch, length, dim = x.shape
         heads = self.num_heads
 
         def split(t: torch.Tensor) -> torch.Tensor:
             return t.view(batch, -1, heads, dim // heads).transpose(1, 2)
 
-        q, k, v = split(self.query(x)), split(self.key(context)), split(self.value(context))
+        again = self.recompute_projections
+        query, saving_q = _remade(self.query, x, remake_x, again)
+        key, saving_k = _remade(self.key, context, remake_context, again)
+        value, saving_v = _remade(self.value, context, remake_context, again)
+        q, k, v = split(query), split(key), split(value)
         mask = None if key_mask is None else key_mask.bool()[:, None, None, :]
-        out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
+        with saving_q, saving_k, saving_v:
+            out = F.scaled_dot_product_attention(q, k, v, attn_mask=mask)
         merged = out.transpose(1, 2).reshape(batch, length, dim)
         with recomputed(merged, lambda: out.transpose(1, 2).reshape(batch, length, dim), self.recompute):
             return self.out(merged)
@@ -129,9 +149,12 @@ class FeedForward(nn.Module):
         super().__init__()
         self.w_1 = nn.Linear(dim, ff_dim)
         self.w_2 = nn.Linear(ff_dim, dim)
+        self.recompute_hidden = False  # the ReLU output from the input (one matrix product more in backward)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.w_2(F.relu(self.w_1(x)))
+    def forward(self, x: torch.Tensor, remake=None) -> torch.Tensor:
+        hidden = F.relu(self.w_1(x))
+        with recomputed(hidden, lambda: F.relu(self.w_1(remake())), self.recompute_hidden and remake is not None):
+            return self.w_2(hidden)
 
 
 class EncoderLayer(nn.Module):
@@ -144,12 +167,12 @@ class EncoderLayer(nn.Module):
 
     def forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
         recompute = self.attention.recompute
-        h, saving = _norm(self.norm_attention, x, recompute)
+        h, saving, remake = _norm(self.norm_attention, x, recompute)
         with saving:
-            x = x + self.attention(h, h, mask)
-        h, saving = _norm(self.norm_ff, x, recompute)
+            x = x + self.attention(h, h, mask, remake, remake)
+        h, saving, remake = _norm(self.norm_ff, x, recompute)
         with saving:
-            return x + self.feed_forward(h)
+            return x + self.feed_forward(h, remake)
 
 
 class DecoderLayer(nn.Module):
@@ -161,17 +184,18 @@ class DecoderLayer(nn.Module):
         self.norm_cross, self.cross_attention = nn.LayerNorm(dim, eps=1e-6), Attention(dim, num_heads, memory_dim)
         self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
 
-    def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None,
+                remake_memory=None) -> torch.Tensor:
         recompute = self.self_attention.recompute
-        h, saving = _norm(self.norm_self, x, recompute)
+        h, saving, remake = _norm(self.norm_self, x, recompute)
         with saving:
-            x = x + self.self_attention(h, h, x_mask)
-        h, saving = _norm(self.norm_cross, x, recompute)
+            x = x + self.self_attention(h, h, x_mask, remake, remake)
+        h, saving, remake = _norm(self.norm_cross, x, recompute)
         with saving:
-            x = x + self.cross_attention(h, memory, memory_mask)
-        h, saving = _norm(self.norm_ff, x, recompute)
+            x = x + self.cross_attention(h, memory, memory_mask, remake, remake_memory)
+        h, saving, remake = _norm(self.norm_ff, x, recompute)
         with saving:
-            return x + self.feed_forward(h)
+            return x + self.feed_forward(h, remake)
 
 
 class Transformer(nn.Module):
@@ -197,10 +221,10 @@ class Transformer(nn.Module):
         for layer in self.encoder:
             memory = layer(memory, y_mask)
         recompute = self.recompute
-        memory, saving = _norm(self.encoder_norm, memory, recompute)
+        memory, saving, remake = _norm(self.encoder_norm, memory, recompute)
         with saving:  # the decoder's cross-attention keys and values read the normalised memory
             for layer in self.decoder:
-                x = layer(x, memory, x_mask, y_mask)
+                x = layer(x, memory, x_mask, y_mask, remake)
         return self.decoder_norm(x)
 
     @property
@@ -213,3 +237,17 @@ class Transformer(nn.Module):
         for m in self.modules():
             if isinstance(m, Attention):
                 m.recompute = bool(value)
+
+    @property
+    def recompute_projections(self) -> bool:
+        """Whether q, k, v and the feed-forward's hidden layer are also recomputed in backward (needs `recompute`):
+        the same values for about 20 % more transformer compute in backward, and about 40 % less of its memory."""
+        return all(m.recompute_projections for m in self.modules() if isinstance(m, Attention))
+
+    @recompute_projections.setter
+    def recompute_projections(self, value: bool) -> None:
+        for m in self.modules():
+            if isinstance(m, Attention):
+                m.recompute_projections = bool(value)
+            elif isinstance(m, FeedForward):
+                m.recompute_hidden = bool(value)
