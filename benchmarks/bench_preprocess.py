@@ -84,10 +84,18 @@ def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
     return interleaved(functions, repeats=repeats, warmup=1)
 
 
+STAGES: dict[int, list] = {}  # workers -> [(seconds to the grasp phase, seconds to the first written chunk)]
+
+
 def preprocess_seconds(source: Path, assets, workers: int, out: Path) -> float:
+    """Wall seconds of one `preprocess`; also records when its grasp phase began and its first chunk was written."""
     started = time.perf_counter()
-    preprocess(source, out, assets, workers=workers, overwrite=True)
-    return time.perf_counter() - started
+    marks = {}
+    preprocess(source, out, assets, workers=workers, overwrite=True, on_start=lambda total, done: marks.setdefault("start", time.perf_counter()),
+               on_chunk=lambda rows: marks.setdefault("chunk", time.perf_counter()))
+    end = time.perf_counter()
+    STAGES.setdefault(workers, []).append((marks["start"] - started, marks["chunk"] - started))
+    return end - started
 
 
 def peak_rss(source: Path, assets, out: Path) -> float:
@@ -132,7 +140,9 @@ def main() -> None:
             ratio = f"{median(runs[1]) / median(seconds):.2f}x 1 worker" if workers == 2 else ""
             rows.append([f"`preprocess --workers {workers}`, {', '.join(HANDS)} on {len(OBJECTS)} objects, start-up included", str(args.grasps),
                          spread(seconds), f"{args.grasps / median(seconds):.0f}", ratio])
-            print(" | ".join(rows[-1]), flush=True)
+            rows.append([f"  of which: reading the grasps and the static data (to the grasp phase)", "", spread([a for a, _ in STAGES[workers]]), "", ""])
+            rows.append([f"  of which: to the first written chunk of {PreprocessConfig().chunk} grasps (worker start-up included)", "", spread([b for _, b in STAGES[workers]]), "", ""])
+            print(" | ".join(rows[-3]), "\n" + " | ".join(rows[-2]), "\n" + " | ".join(rows[-1]), flush=True)
         if args.rss:
             for count in (2000, 20000):
                 source = make_source(args.assets, count, tmp / f"rss_{count}")

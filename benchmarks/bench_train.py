@@ -8,7 +8,8 @@ sample, at every graph convolution), for the same forward + backward + Adam step
 
 Rows: the dense reference; geomatch (fp32); geomatch low-memory (checkpoint_heads=16 and
 checkpoint_encoders: activations of the heads and the graph convolutions recomputed in backward); geomatch under CPU bf16 autocast (not comparable with the
-fp32 reference, shown because CPUs with AMX run it about twice as fast); geomatchpp (frozen encoders).
+fp32 reference, shown because CPUs with AMX run it about twice as fast); geomatchpp (frozen encoders); geomatchpp
+low-memory (checkpoint_transformers: q, k, v and the feed-forward hidden layers recomputed in backward).
 
 Per batch size, one child process builds every row's model and batch, runs a warm-up step of each, then
 `--repeats` rounds of one step per row in turn (load on a shared machine drifts: every row sees it alike), and
@@ -157,6 +158,7 @@ VARIANTS = {
     "geomatch low-memory": ("geomatch", {"checkpoint_heads": 16, "checkpoint_encoders": True}, "fp32"),
     "geomatch bf16": ("geomatch", {}, "bf16"),
     "geomatchpp": ("geomatchpp", {}, "fp32"),
+    "geomatchpp low-memory": ("geomatchpp", {"checkpoint_transformers": True}, "fp32"),
 }
 
 
