@@ -16,7 +16,8 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from cli.common import Progress, claim_output, console, handles_errors, print_json
+from cli.common import Progress, claim_output, console, handles_errors, print_json, split_names
+from gmpp_data.errors import GmppError
 
 app = typer.Typer(help="The paper's comparisons as recipes: train every row, evaluate, write the table.", no_args_is_help=True)
 
@@ -115,3 +116,68 @@ def run(
         print_json(report)
         return
     print_report(report, out)
+
+
+@app.command("discrimination")
+@handles_errors
+def discrimination(
+    grasps: list[str] = typer.Option(..., "--grasps", help="HAND=PATH: the hand's own grasps, a MultiDex .pt or a synthesis parts folder "
+                                     "(e.g. ezgripper=gmpp_data/realhand_data/MultiDex/ezgripper). Repeat per hand."),
+    out: Path = typer.Option(Path("docs/results/discrimination"), "--out", help="Folder for discrimination.md/.json (and factors.md/.json)."),
+    assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
+    protocol: Optional[list[str]] = typer.Option(None, "--protocol", help="Protocols side by side, the paper-faithful first (default: gendexgrasp, dro, strict)."),
+    objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects (default: the grasps' training objects, GenDexGrasp's split)."),
+    per_cell: int = typer.Option(12, "--per-cell", min=1, help="Grasps per (hand, condition, protocol)."),
+    seed: int = typer.Option(0, "--seed", help="Seeds every choice (grasps, perturbations, random contacts, IK, poses, simulator)."),
+    factors: bool = typer.Option(False, "--factors", help="Also the one-factor-at-a-time sweep of the first protocol (factors.md/.json)."),
+    skip_table: bool = typer.Option(False, "--factors-only", help="Only the factor sweep (with --factors)."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Simulation worker processes."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing report files."),
+):
+    """Does each protocol tell good grasps from random ones? Dataset, perturbed, random-contact and random-pose grasps
+    per hand under every protocol (discrimination.md), and with --factors which protocol factor makes it lenient.
+
+    Example: gmpp experiment discrimination --grasps ezgripper=gmpp_data/realhand_data/MultiDex/ezgripper --assets DATA --factors
+    """
+    from gmpp_data.outputs import check_output
+    from gmpp_models.evaluation.discrimination import (
+        DEFAULT_PROTOCOLS,
+        DiscriminationConfig,
+        count_grasps,
+        discrimination_report,
+        factor_report,
+        write_discrimination,
+    )
+
+    sources = {}
+    for entry in grasps:
+        hand, sep, path = entry.partition("=")
+        if not sep or not hand.strip() or not path.strip():
+            raise GmppError(f"--grasps '{entry}': expected HAND=PATH")
+        sources[hand.strip()] = Path(path.strip())
+    if skip_table and not factors:
+        raise GmppError("--factors-only needs --factors")
+    config = DiscriminationConfig(protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed)
+    names = split_names(objects)
+    stems = ([] if skip_table else ["discrimination"]) + (["factors"] if factors else [])
+    for stem in stems:
+        for suffix in (".md", ".json"):
+            check_output(out / f"{stem}{suffix}", overwrite=overwrite)
+    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
+                        console=console)
+    written = []
+    with progress:
+        if not skip_table:
+            task = progress.add_task("discrimination", total=count_grasps(sources, config), item="")
+            report = discrimination_report(sources, assets, config, names, workers, on_stage=lambda s: progress.update(task, item=s),
+                                           on_grasp=lambda: progress.update(task, advance=1))
+            written += list(write_discrimination(report, out).values())
+        if factors:
+            from gmpp_data.simulation.discrimination import FACTORS
+
+            task = progress.add_task("factors", total=len(sources) * (1 + len(FACTORS)) * 2 * per_cell, item="")
+            report = factor_report(sources, assets, config.protocols[0], per_cell=per_cell, seed=seed, objects=names, workers=workers,
+                                   on_stage=lambda s: progress.update(task, item=s), on_grasp=lambda: progress.update(task, advance=1))
+            written += list(write_discrimination(report, out, "factors").values())
+    for path in written:
+        console.print(f"wrote {path}")

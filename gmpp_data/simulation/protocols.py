@@ -29,7 +29,7 @@ from pathlib import Path
 from gmpp_data.errors import ConfigError
 from gmpp_data.yaml_files import free_text, load_yaml_file, load_yaml_text
 
-PRESETS = ("gendexgrasp", "dro")
+PRESETS = ("gendexgrasp", "dro", "strict")
 DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
               "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
 MAX_PROTOCOL_BYTES = 256 * 1024
@@ -64,6 +64,9 @@ class Physics:
     friction_combine: str = _field("how the reference engine combines two friction coefficients: 'average' "
                                    "(PhysX default) gives each body sqrt(mu) so that Bullet's product is mu; "
                                    "'multiply' passes mu through", choices=("average", "multiply"))
+    gravity_bodies: str = _rule_field("all", "what gravity acts on: 'all' (the world's gravity) or 'object' (the object's "
+                                      "weight m g at its centre of mass every step; the hand is gravity-compensated, as a "
+                                      "hand on an arm whose controller carries its weight)", choices=("all", "object"))
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,9 @@ class HandSettings:
     self_collision: bool = _field("collide hand links with each other (non-adjacent pairs)")
     clamp_to_limits: bool = _field("clamp the initial joint values into the URDF limits (the limits would "
                                    "push them there anyway)")
+    compliance: bool = _rule_field(False, "drives yield under load like IsaacGym's implicit PD (D qdot = K (target - q) "
+                                   "- tau, tau the drive's torque of the previous step: a steady load F moves a joint F/K "
+                                   "off its target) instead of holding the target until the effort cap")
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,10 @@ class ObjectSettings:
     angular_damping: float = _field("1/s, same law for the angular velocity", low=0.0)
     damping_time_step: float = _field("s, the PhysX step h the damping law is discretised at (IsaacGym "
                                       "dt 1/60 with its default 2 substeps)", low=0.0, low_open=True)
+    supported_during_closing: bool = _rule_field(False, "weld the object to the world while the hand closes and "
+                                                 "release it when the pushes start (an object on a support that the "
+                                                 "hand closes on, then lifts): start-pose overlap then loads the fingers "
+                                                 "instead of flinging the free object away before the test begins")
 
 
 @dataclass(frozen=True)
@@ -152,6 +162,8 @@ class Controller:
     outer_fraction: float = _rule_field(0.25, "dro: start this fraction of the way to the opening limit", low=0.0)
     inner_fraction: float = _rule_field(0.15, "dro: target this fraction of the way to the closing limit", low=0.0)
     hands: dict = _rule_field({}, "hand name -> HandRule")
+    settle: float = _rule_field(0.0, "s after the closing phase (and the object's release) without any push before the "
+                                "first window starts: the object may settle into the grasp", low=0.0)
 
     def rule(self, hand_name: str) -> HandRule:
         return self.hands.get(hand_name, HandRule())

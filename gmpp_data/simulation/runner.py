@@ -110,7 +110,8 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
         record then lists only the windows run). For filters that only need the verdict: synthesis.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
-    scene.load(protocol, hand, hand_files, object_files, fix_object=fix_object)
+    supported = protocol.object.supported_during_closing and not fix_object and object_files is not None
+    scene.load(protocol, hand, hand_files, object_files, fix_object=fix_object or supported)
     record: dict = {}
     trajectory = Trajectory([], [], [], []) if record_every > 0 else None
     steps_done = [0]
@@ -155,6 +156,9 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
     snapshot(0)
     origin = scene.object_pose()[0]
     run(protocol.steps(protocol.controller.duration), 0)
+    if supported:
+        scene.release_object()
+    run(protocol.steps(protocol.controller.settle), 0)
     first = scene.object_pose()[0]
     windows, distances, position = [], [], first
     criterion = protocol.criterion

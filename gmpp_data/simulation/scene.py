@@ -393,9 +393,11 @@ class Scene:
         physics = protocol.physics
         p.setPhysicsEngineParameter(fixedTimeStep=physics.time_step, numSolverIterations=physics.solver_iterations,
                                     numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c)
-        p.setGravity(*physics.gravity, physicsClientId=c)
+        world_gravity = physics.gravity if physics.gravity_bodies == "all" else (0.0, 0.0, 0.0)
+        p.setGravity(*world_gravity, physicsClientId=c)
         self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
         self.hand_body = self.object_body = self._constraint = None
+        self._targets = self._weight = None
         if hand is not None:
             self._load_hand(hand, hand_files, protocol)
         if object_files is not None:
@@ -457,6 +459,9 @@ class Scene:
         settings, dt = protocol.object, protocol.physics.time_step
         self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt)
                               for rate in (settings.linear_damping, settings.angular_damping))
+        self._weight = None
+        if protocol.physics.gravity_bodies == "object" and any(protocol.physics.gravity):
+            self._weight = [self.object_mass * float(g) for g in protocol.physics.gravity]
 
     def _couple_mimic_joints(self) -> None:
         """Each mimic joint follows its master through a gear constraint, follower - multiplier x master = offset
@@ -499,9 +504,24 @@ class Scene:
         t, rotation = root_pose(q)
         return [*map(float, t), *map(float, euler_xyz(rotation))]
 
+    def release_object(self) -> None:
+        """Remove the weld `load(fix_object=True)` made (the object is free from the next step on)."""
+        if self._constraint is not None:
+            p.removeConstraint(self._constraint, physicsClientId=self.client)
+            self._constraint = None
+
     def drive(self, targets: np.ndarray) -> None:
         """Hold position targets for the driven joints (virtual root first in movable mode, then q[9:] order)
-        with the protocol's drive law (module docstring). Targets persist until the next call."""
+        with the protocol's drive law (module docstring). Targets persist until the next call.
+
+        With ``hand.compliance`` the targets the motors see are moved every step by -tau/K (tau: each drive's
+        torque in the previous step, K: the stiffness), so the servo's velocity (K/D)(target - q) becomes
+        (K (target - q) - tau) / D, the overdamped implicit PD's: a drive pushed by a steady load F settles F/K
+        off its target instead of holding it until the effort cap gives way."""
+        self._targets = np.asarray(targets, dtype=np.float64).copy()
+        self._command(self._targets)
+
+    def _command(self, targets: np.ndarray) -> None:
         c, settings = self.client, self.protocol.hand
         gain = self.protocol.physics.time_step * settings.stiffness / settings.damping
         for index, target, force, velocity in zip(self.driven_joints(), targets, self._effort, self._max_velocity):
@@ -509,6 +529,12 @@ class Scene:
             p.setJointMotorControl2(self.hand_body, index, p.POSITION_CONTROL, targetPosition=float(target),
                                     targetVelocity=0.0, positionGain=gain, velocityGain=1.0, force=float(force),
                                     physicsClientId=c, **options)
+
+    def drive_torques(self) -> np.ndarray:
+        """(6 + DoF,) or (DoF,) torque (N m; N for prismatic joints) each driven joint's motor applied in the last
+        step, `driven_joints()` order."""
+        states = p.getJointStates(self.hand_body, self.driven_joints(), physicsClientId=self.client)
+        return np.array([s[3] for s in states], dtype=np.float64)
 
     def joint_positions(self) -> np.ndarray:
         """(DoF,) current hand joint values in q[9:] order."""
@@ -550,6 +576,8 @@ class Scene:
         the same factor before a Bullet step gives exactly that order (f v + f F dt / m = f (v + F dt / m)).
         """
         c, body = self.client, self.object_body
+        if self._targets is not None and self.protocol.hand.compliance:
+            self._command(self._targets - self.drive_torques() / self.protocol.hand.stiffness)
         linear_factor, angular_factor = self._damping if body is not None else (1.0, 1.0)
         if (linear_factor, angular_factor) != (1.0, 1.0):
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
@@ -558,6 +586,9 @@ class Scene:
         if body is not None and force is not None:
             point = self.object_pose()[0] if self.protocol.push.force_point == "origin" else self._com_world()
             p.applyExternalForce(body, -1, [float(f) * linear_factor for f in force], list(point), p.WORLD_FRAME,
+                                 physicsClientId=c)
+        if body is not None and self._weight is not None:  # gravity on the object alone, damped as gravity would be
+            p.applyExternalForce(body, -1, [w * linear_factor for w in self._weight], list(self._com_world()), p.WORLD_FRAME,
                                  physicsClientId=c)
         p.stepSimulation(physicsClientId=c)
 
