@@ -128,6 +128,7 @@ def discrimination(
     protocol: Optional[list[str]] = typer.Option(None, "--protocol", help="Protocols side by side, the paper-faithful first (default: gendexgrasp, dro, strict)."),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects (default: the grasps' training objects, GenDexGrasp's split)."),
     per_cell: int = typer.Option(12, "--per-cell", min=1, help="Grasps per (hand, condition, protocol)."),
+    ik: Optional[list[str]] = typer.Option(None, "--ik", help="IK presets for the random contacts (default: gmpp, geomatch; the factor sweep uses the first)."),
     seed: int = typer.Option(0, "--seed", help="Seeds every choice (grasps, perturbations, random contacts, IK, poses, simulator)."),
     factors: bool = typer.Option(False, "--factors", help="Also the one-factor-at-a-time sweep of the first protocol (factors.md/.json)."),
     skip_table: bool = typer.Option(False, "--factors-only", help="Only the factor sweep (with --factors)."),
@@ -157,7 +158,8 @@ def discrimination(
         sources[hand.strip()] = Path(path.strip())
     if skip_table and not factors:
         raise GmppError("--factors-only needs --factors")
-    config = DiscriminationConfig(protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed)
+    config = DiscriminationConfig(protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed,
+                                  ik_presets=tuple(split_names(ik) or ("gmpp", "geomatch")))
     names = split_names(objects)
     stems = ([] if skip_table else ["discrimination"]) + (["factors"] if factors else [])
     for stem in stems:
@@ -176,7 +178,8 @@ def discrimination(
             from gmpp_data.simulation.discrimination import FACTORS
 
             task = progress.add_task("factors", total=len(sources) * (1 + len(FACTORS)) * 2 * per_cell, item="")
-            report = factor_report(sources, assets, config.protocols[0], per_cell=per_cell, seed=seed, objects=names, workers=workers,
+            report = factor_report(sources, assets, config.protocols[0], per_cell=per_cell, seed=seed, ik_preset=config.ik_presets[0],
+                                   objects=names, workers=workers,
                                    on_stage=lambda s: progress.update(task, item=s), on_grasp=lambda: progress.update(task, advance=1))
             written += list(write_discrimination(report, out, "factors").values())
     for path in written:

@@ -6,6 +6,7 @@ Examples:
     gmpp generate --model random --data demo.h5 --hand proc_quad4 --objects primitive+can --out random.pt
     gmpp eval --model runs/gmpp_shadowhand --data multidex.h5 --assets DATA --protocol gendexgrasp --out eval/
     gmpp eval --model runs/gm --model runs/gmpp --baseline random --data demo.h5 --seeds 3 --out eval/
+    gmpp eval --baseline random --hand barrett --objects contactdb+apple --data multidex.h5 --protocol gendexgrasp,dro,strict --out eval/
     gmpp eval --model runs/gmpp_shadowhand --data multidex.h5 --assets DATA --ray auto --out eval/
 """
 
@@ -21,6 +22,7 @@ from rich.table import Table
 from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
 
+DEFAULT_EVAL_PROTOCOLS = ("gendexgrasp", "strict")  # the paper-faithful preset first, then gmpp's strict test
 RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
 CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
@@ -103,7 +105,7 @@ def evaluate(
     data: Path = typer.Option(..., "--data", help="The dataset the models were trained on (its clouds, graphs and splits)."),
     out: Path = typer.Option(..., "--out", help="Folder for grasps, simulation results, report.json and table.md/.csv/.png."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Simulation protocol preset (gendexgrasp, dro) or YAML file."),
+    protocol: Optional[List[str]] = typer.Option(None, "--protocol", help="Simulation protocols side by side (preset or YAML file; repeat or comma-separate), the paper-faithful first. Default: gendexgrasp, strict."),
     baseline: Optional[List[str]] = typer.Option(None, "--baseline", help="Add a baseline row, same IK and simulator: 'random' (random contacts) or 'dataset' (the dataset's own grasps' contacts: the ceiling)."),
     label: Optional[List[str]] = typer.Option(None, "--label", help="Row label per --model (default: the model's registry name)."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),
@@ -143,10 +145,11 @@ def evaluate(
             methods.append(Method.baseline(name, hands or sorted({h for m in methods for h in m.hands}), object_names or methods[0].objects))
     config = _generation_config(ranks, ik, iterations, initial_poses, False, 1.0, 0, candidates)
     claim_output(out, resumable=True)  # finished (method, seed) runs in it are reused
-    total = seeds * sum(len(m.hands) * len(m.objects) * len(config.ranks) for m in methods)
+    protocols = split_names(protocol) or list(DEFAULT_EVAL_PROTOCOLS)
+    total = len(protocols) * seeds * sum(len(m.hands) * len(m.objects) * len(config.ranks) for m in methods)
     with _progress() as progress:
         task = progress.add_task("evaluate", total=total, item="")
-        report = run_evaluation(methods, inputs, assets, protocol, config, range(seeds), out, workers,
+        report = run_evaluation(methods, inputs, assets, protocols, config, range(seeds), out, workers,
                                 on_stage=lambda stage: progress.update(task, item=stage), on_grasp=lambda: progress.update(task, advance=1), ray=ray)
     paths = write_tables(report, out)
     if json:

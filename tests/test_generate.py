@@ -263,6 +263,26 @@ def test_evaluate_counts_what_the_simulator_says_and_resumes(trained, small_data
     assert results.stat().st_mtime_ns != stamp  # after a change to the decoding / IK / simulator code it is redone
 
 
+def test_evaluate_reports_protocols_side_by_side(small_data, tmp_path):
+    """The same generated grasps under two protocols: each protocol's rows count its own results file, the first
+    protocol's rows are the report's `methods`, and the tables carry both, the first marked paper-faithful."""
+    methods = [Method.baseline("random", ["proc_tri3"], ["primitive+can"])]
+    config = GenerationConfig(ranks=(0, 1), ik=QUICK_IK)
+    report = evaluate(methods, DatasetInputs(small_data), None, ["gendexgrasp", "strict"], config, [0], tmp_path / "eval")
+    assert [p["name"] for p in report["protocols"]] == ["gendexgrasp", "strict"] and report["protocol"] == "gendexgrasp"
+    assert report["methods"] == report["by_protocol"]["gendexgrasp"]
+    folder = tmp_path / "eval" / "random" / "seed_0"
+    for name, results_file in (("gendexgrasp", "results.json"), ("strict", "results.strict.json")):
+        results = json.loads((folder / results_file).read_text())
+        assert results["protocol"]["name"] == name
+        entry = report["by_protocol"][name][0]["hands"]["proc_tri3"]
+        assert entry["grasps"] == 2 and entry["succeeded"] == sum(g["success"] for g in results["grasps"])
+    markdown = write_tables(report, tmp_path / "eval")["markdown"].read_text()
+    assert markdown.index("`gendexgrasp` (paper-faithful)") < markdown.index("`strict`") < markdown.index("### Side by side")
+    with pytest.raises(GmppError, match="listed twice"):
+        evaluate(methods, DatasetInputs(small_data), None, ["strict", "strict"], config, [0], tmp_path / "eval2")
+
+
 def test_methods_of_one_label_merge_into_one_row():
     model_a, model_b = create_model("geomatch_small"), create_model("geomatch_small")
     a = Method("GeoMatch", {"h1": model_a}, ["o1"])

@@ -67,6 +67,9 @@ class Physics:
     gravity_bodies: str = _rule_field("all", "what gravity acts on: 'all' (the world's gravity) or 'object' (the object's "
                                       "weight m g at its centre of mass every step; the hand is gravity-compensated, as a "
                                       "hand on an arm whose controller carries its weight)", choices=("all", "object"))
+    gravity_from: str = _rule_field("start", "when gravity starts: 'start' (the first step) or 'test' (when the closing "
+                                    "phase ends: the hand closes on a supported object, then has to carry it)",
+                                    choices=("start", "test"))
 
 
 @dataclass(frozen=True)
@@ -121,10 +124,9 @@ class ObjectSettings:
     angular_damping: float = _field("1/s, same law for the angular velocity", low=0.0)
     damping_time_step: float = _field("s, the PhysX step h the damping law is discretised at (IsaacGym "
                                       "dt 1/60 with its default 2 substeps)", low=0.0, low_open=True)
-    supported_during_closing: bool = _rule_field(False, "weld the object to the world while the hand closes and "
-                                                 "release it when the pushes start (an object on a support that the "
-                                                 "hand closes on, then lifts): start-pose overlap then loads the fingers "
-                                                 "instead of flinging the free object away before the test begins")
+    damping_during: str = _rule_field("all", "when the object's damping acts: 'all' steps, or only the 'closing' phase "
+                                      "(the object settles into the closing hand; the test itself is undamped)",
+                                      choices=("all", "closing"))
 
 
 @dataclass(frozen=True)
@@ -162,7 +164,7 @@ class Controller:
     outer_fraction: float = _rule_field(0.25, "dro: start this fraction of the way to the opening limit", low=0.0)
     inner_fraction: float = _rule_field(0.15, "dro: target this fraction of the way to the closing limit", low=0.0)
     hands: dict = _rule_field({}, "hand name -> HandRule")
-    settle: float = _rule_field(0.0, "s after the closing phase (and the object's release) without any push before the "
+    settle: float = _rule_field(0.0, "s after the closing phase without any push (gravity on, when the test has it) before the "
                                 "first window starts: the object may settle into the grasp", low=0.0)
 
     def rule(self, hand_name: str) -> HandRule:

@@ -6,7 +6,8 @@ One grasp, in order:
   2. penetration of the hand at q, before anything moves (recorded);
   3. closing plan (controller.py); the joints start at `plan.start` (clamped into their limits), the root at
      q's pose, and every drive holds its target (root: q's pose; joints: `plan.target`) from here on;
-  4. closing for ``controller.duration``;
+  4. closing for ``controller.duration``; then the test phase begins (gravity and damping as the protocol says)
+     and the object may settle for ``controller.settle`` without a push;
   5. push windows: in each direction, the force re-applied every step for ``push.duration``; no reset between;
   6. success by the protocol's criterion from the object frame's positions at the window ends.
 
@@ -110,8 +111,7 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
         record then lists only the windows run). For filters that only need the verdict: synthesis.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
-    supported = protocol.object.supported_during_closing and not fix_object and object_files is not None
-    scene.load(protocol, hand, hand_files, object_files, fix_object=fix_object or supported)
+    scene.load(protocol, hand, hand_files, object_files, fix_object=fix_object)
     record: dict = {}
     trajectory = Trajectory([], [], [], []) if record_every > 0 else None
     steps_done = [0]
@@ -156,8 +156,9 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
     snapshot(0)
     origin = scene.object_pose()[0]
     run(protocol.steps(protocol.controller.duration), 0)
-    if supported:
-        scene.release_object()
+    closed = scene.object_pose()[0]
+    if object_files is not None:
+        scene.begin_test()  # gravity and damping of the test phase
     run(protocol.steps(protocol.controller.settle), 0)
     first = scene.object_pose()[0]
     windows, distances, position = [], [], first
@@ -190,7 +191,8 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
     record.update({
         "success": bool(success),
         "held": bool(held),
-        "closing_displacement": _json(first - origin),
+        "closing_displacement": _json(closed - origin),
+        "settle_displacement": _json(first - closed),
         "windows": windows,
         "max_window_distance": _json(max(d if np.isfinite(d) else np.inf for d in distances)),
         "net_displacement": _json(net),

@@ -393,7 +393,7 @@ class Scene:
         physics = protocol.physics
         p.setPhysicsEngineParameter(fixedTimeStep=physics.time_step, numSolverIterations=physics.solver_iterations,
                                     numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c)
-        world_gravity = physics.gravity if physics.gravity_bodies == "all" else (0.0, 0.0, 0.0)
+        world_gravity = physics.gravity if physics.gravity_bodies == "all" and physics.gravity_from == "start" else (0.0, 0.0, 0.0)
         p.setGravity(*world_gravity, physicsClientId=c)
         self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
         self.hand_body = self.object_body = self._constraint = None
@@ -460,8 +460,13 @@ class Scene:
         self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt)
                               for rate in (settings.linear_damping, settings.angular_damping))
         self._weight = None
-        if protocol.physics.gravity_bodies == "object" and any(protocol.physics.gravity):
-            self._weight = [self.object_mass * float(g) for g in protocol.physics.gravity]
+        if protocol.physics.gravity_from == "start":
+            self._object_weight_on()
+
+    def _object_weight_on(self) -> None:
+        physics = self.protocol.physics
+        if physics.gravity_bodies == "object" and any(physics.gravity) and self.object_body is not None:
+            self._weight = [self.object_mass * float(g) for g in physics.gravity]
 
     def _couple_mimic_joints(self) -> None:
         """Each mimic joint follows its master through a gear constraint, follower - multiplier x master = offset
@@ -504,11 +509,17 @@ class Scene:
         t, rotation = root_pose(q)
         return [*map(float, t), *map(float, euler_xyz(rotation))]
 
-    def release_object(self) -> None:
-        """Remove the weld `load(fix_object=True)` made (the object is free from the next step on)."""
-        if self._constraint is not None:
-            p.removeConstraint(self._constraint, physicsClientId=self.client)
-            self._constraint = None
+    def begin_test(self) -> None:
+        """The closing phase is over: start gravity (``physics.gravity_from: test``) and end the object's damping
+        (``object.damping_during: closing``)."""
+        physics = self.protocol.physics
+        if physics.gravity_from == "test":
+            if physics.gravity_bodies == "all":
+                p.setGravity(*map(float, physics.gravity), physicsClientId=self.client)
+            else:
+                self._object_weight_on()
+        if self.protocol.object.damping_during == "closing":
+            self._damping = (1.0, 1.0)
 
     def drive(self, targets: np.ndarray) -> None:
         """Hold position targets for the driven joints (virtual root first in movable mode, then q[9:] order)

@@ -1,12 +1,16 @@
 """The paper's evaluation: generate grasps for held-out hands on unseen objects, simulate them, count.
 
     methods = [Method.from_model(model), Method.baseline("random", ["shadowhand"], objects)]
-    report = evaluate(methods, DatasetInputs("data.h5"), assets, "gendexgrasp", GenerationConfig(), seeds=[0, 1, 2], out=Path("eval"))
+    report = evaluate(methods, DatasetInputs("data.h5"), assets, ["gendexgrasp", "strict"], GenerationConfig(), seeds=[0, 1, 2], out=Path("eval"))
 
 Per method, seed and hand: the generated grasps (MultiDex .pt and its .generation.json) and the simulation
 results (.json) lie under `out/<method>/seed_<s>/`; a finished (method, seed) whose settings match is read back
 instead of recomputed, so an interrupted evaluation resumes. The report (`report.json`) holds per-hand counts,
 success rates with 95 % Wilson intervals (pooled over seeds), the spread over seeds and diversity.
+
+Several protocols side by side: the same generated grasps are simulated under each (results.json for the first,
+results.<protocol>.json for the others); the report's `methods` are the first protocol's rows (put the
+paper-faithful preset first) and `by_protocol` holds every protocol's rows.
 """
 
 from __future__ import annotations
@@ -79,12 +83,13 @@ def merge_methods(methods: Sequence[Method]) -> list[Method]:
     return list(merged.values())
 
 
-def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: str, generation: GenerationConfig, seeds: Sequence[int],
+def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: str | Sequence[str], generation: GenerationConfig, seeds: Sequence[int],
              out: Path, workers: int = 1, on_stage: Callable[[str], None] | None = None,
              on_grasp: Callable[[], None] | None = None, about: dict | None = None, ray: str | None = None) -> dict:
     """Run every method under every seed and write `out/report.json` (with `about`, e.g. the experiment that
-    asked for it); returns the report. Generation (one task per hand) and simulation (one per grasp) run over
-    `workers` processes, or as Ray tasks on the cluster at `ray` (gmpp_data.parallel): same report."""
+    asked for it); returns the report. `protocol`: one protocol or several, the paper-faithful first (module
+    docstring). Generation (one task per hand) and simulation (one per grasp) run over `workers` processes, or as
+    Ray tasks on the cluster at `ray` (gmpp_data.parallel): same report."""
     from gmpp_data.paths import atomic_write
     from gmpp_data.simulation import load_protocol
 
@@ -94,33 +99,44 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise GmppError("at least one seed")
-    protocol_spec = load_protocol(protocol)
+    names = [protocol] if isinstance(protocol, str) else list(protocol)
+    if not names:
+        raise GmppError("at least one protocol")
+    if len(set(names)) != len(names):
+        raise GmppError(f"protocol listed twice: {names}")
+    specs = [load_protocol(name) for name in names]
+    if len({spec.name for spec in specs}) != len(specs):
+        raise GmppError(f"two protocols share the name '{specs[0].name}': rename one (its table is labelled by name)")
     if ray:
         from gmpp_data.parallel import connect
 
         connect(ray)  # an unreachable cluster fails before anything is generated
     out = Path(out)
-    rows = []
+    by_protocol: dict[str, list[dict]] = {spec.name: [] for spec in specs}
     for method in methods:
         per_seed = []
         for seed in seeds:
             if on_stage:
                 on_stage(f"{method.label} seed {seed}")
-            per_seed.append(_run_one(method, inputs, assets, protocol, protocol_spec, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
-        rows.append(_method_row(method, per_seed))
+            per_seed.append(_run_one(method, inputs, assets, names, specs, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
+        for spec in specs:
+            by_protocol[spec.name].append(_method_row(method, [{"seed": s["seed"], "hands": s["by_protocol"][spec.name]} for s in per_seed]))
+    first = specs[0]
     report = {
-        "format": REPORT_FORMAT, "protocol": protocol_spec.name, "protocol_sha256": protocol_spec.sha256,
+        "format": REPORT_FORMAT, "protocol": first.name, "protocol_sha256": first.sha256,
+        "protocols": [{"name": spec.name, "version": spec.version, "source": spec.source, "sha256": spec.sha256} for spec in specs],
         "ik_preset": generation.ik.preset, "generation": generation.to_dict(), "seeds": seeds,
-        "grasps_per_pair": len(generation.ranks), "methods": rows, **({"experiment": about} if about else {}),
+        "grasps_per_pair": len(generation.ranks), "methods": by_protocol[first.name], "by_protocol": by_protocol,
+        **({"experiment": about} if about else {}),
     }
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "report.json", (json.dumps(report, indent=1, allow_nan=False) + "\n").encode())
     return report
 
 
-def _settings_key(method: Method, protocol: str, protocol_sha: str, generation: GenerationConfig, seed: int, inputs) -> str:
+def _settings_key(method: Method, protocols: list[str], protocol_shas: list[str], generation: GenerationConfig, seed: int, inputs) -> str:
     sources = {hand: _source_identity(source) for hand, source in method.sources.items()}
-    text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocol, "protocol_sha256": protocol_sha,
+    text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocols, "protocol_sha256": protocol_shas,
                        "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config, "code": code_fingerprint()},
                       sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
@@ -149,16 +165,17 @@ def _source_identity(source) -> object:
     return {"variant": source.variant, "weights": weights}
 
 
-def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, generation: GenerationConfig, seed: int, out: Path,
+def _run_one(method: Method, inputs, assets, protocols: list[str], specs: list, generation: GenerationConfig, seed: int, out: Path,
              workers: int, on_grasp, ray: str | None = None) -> dict:
-    """Generate and simulate one (method, seed); resumes from a matching finished run."""
+    """Generate one (method, seed) and simulate it under every protocol; resumes from a matching finished run.
+    Returns {"seed", "hands" (the first protocol's), "by_protocol": {name: hands}}."""
     from gmpp_data.paths import atomic_write
     from gmpp_data.simulation import evaluate_grasp_file
     from gmpp_data.simulation.results import write_results
 
     folder = out / label_folder(method.label) / f"seed_{seed}"
     done = folder / "done.json"
-    key = _settings_key(method, protocol, protocol_spec.sha256, generation, seed, inputs)
+    key = _settings_key(method, protocols, [spec.sha256 for spec in specs], generation, seed, inputs)
     if done.is_file():
         record = json.loads(done.read_text())
         if record.get("key") == key:
@@ -170,18 +187,22 @@ def _run_one(method: Method, inputs, assets, protocol: str, protocol_spec, gener
     generated = [blocks[index] for index in range(len(tasks))]
     grasps = folder / "grasps.pt"
     write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
-    results, _ = evaluate_grasp_file(grasps, assets, protocol_spec, seed=seed, workers=workers,
-                                     on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
-    write_results(folder / "results.json", results)
-    summary = {"seed": seed, "hands": {}}
-    for block in generated:
-        counts = results["counts"]["per_hand"].get(block.hand, {"grasps": 0, "succeeded": 0})
-        diversity = results["diversity"].get(block.hand, {})
-        summary["hands"][block.hand] = {
-            "grasps": counts["grasps"], "succeeded": counts["succeeded"],
-            "joint_std": diversity.get("joint_std"), "dro_std": diversity.get("dro_std"),
-            "ik": block.summary(),
-        }
+    summary = {"seed": seed, "by_protocol": {}}
+    for k, spec in enumerate(specs):
+        results, _ = evaluate_grasp_file(grasps, assets, spec, seed=seed, workers=workers,
+                                         on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
+        write_results(folder / ("results.json" if k == 0 else f"results.{safe_name(spec.name)}.json"), results)
+        hands = {}
+        for block in generated:
+            counts = results["counts"]["per_hand"].get(block.hand, {"grasps": 0, "succeeded": 0})
+            diversity = results["diversity"].get(block.hand, {})
+            hands[block.hand] = {
+                "grasps": counts["grasps"], "succeeded": counts["succeeded"],
+                "joint_std": diversity.get("joint_std"), "dro_std": diversity.get("dro_std"),
+                "ik": block.summary(),
+            }
+        summary["by_protocol"][spec.name] = hands
+    summary["hands"] = summary["by_protocol"][specs[0].name]
     atomic_write(done, (json.dumps({"key": key, "summary": summary}, indent=1) + "\n").encode())
     return summary
 

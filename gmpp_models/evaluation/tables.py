@@ -1,6 +1,8 @@
 """The evaluation report as the paper's table (methods x hands, success and diversity, then the mean), in
 markdown, CSV and a bar chart PNG. Every success cell carries its 95 % Wilson interval and grasp count; with
-several seeds also the spread over seeds (mean ± std of the per-seed rates)."""
+several seeds also the spread over seeds (mean ± std of the per-seed rates). With several protocols the markdown
+has one table per protocol, the paper-faithful (first) one first, then a side-by-side summary of the mean success
+under each; the CSV has a `protocol` column; the chart shows the first protocol."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from pathlib import Path
 
 from gmpp_data.paths import atomic_write
 
-CSV_COLUMNS = ("method", "hand", "grasps", "succeeded", "success", "wilson_low", "wilson_high", "seeds", "seed_std",
+CSV_COLUMNS = ("protocol", "method", "hand", "grasps", "succeeded", "success", "wilson_low", "wilson_high", "seeds", "seed_std",
                "joint_std", "dro_std", "ik_under_2mm", "contacts_s_per_grasp", "ik_s_per_grasp")
 
 
@@ -38,11 +40,33 @@ def diversity_cell(entry: dict | None) -> str:
     return "-" if not entry or entry.get("joint_std") is None else f"{entry['joint_std']:.3f}"
 
 
+def _by_protocol(report: dict) -> dict[str, list[dict]]:
+    """protocol name -> method rows, the first (paper-faithful) protocol first; a one-protocol report too."""
+    return report.get("by_protocol") or {report["protocol"]: report["methods"]}
+
+
 def markdown_table(report: dict) -> str:
-    hands = _hands(report)
+    """One table per protocol (a heading each when there are several), then, with several, the mean success side by side."""
+    tables = _by_protocol(report)
+    if len(tables) == 1:
+        return _protocol_table(report, report["methods"])
+    shas = {p["name"]: p["sha256"] for p in report.get("protocols", [])}
+    parts = []
+    for k, (name, rows) in enumerate(tables.items()):
+        role = " (paper-faithful)" if k == 0 else ""
+        parts.append(f"### Protocol `{name}`{role}\n\n" + _protocol_table(dict(report, protocol=name, protocol_sha256=shas.get(name, "?" * 12)), rows))
+    header = ["method"] + [f"{name} mean success %" for name in tables]
+    lines = ["### Side by side", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for i, row in enumerate(report["methods"]):
+        lines.append("| " + " | ".join([row["label"]] + [success_cell(rows[i]["mean"]) for rows in tables.values()]) + " |")
+    return "\n".join(parts) + "\n" + "\n".join(lines) + "\n"
+
+
+def _protocol_table(report: dict, methods: list[dict]) -> str:
+    hands = _hands({"methods": methods})
     header = ["method"] + [f"{h} success %" for h in hands] + [f"{h} diversity (rad)" for h in hands] + ["mean success %", "mean diversity (rad)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in report["methods"]:
+    for row in methods:
         cells = [row["label"]] + [success_cell(row["hands"].get(h)) for h in hands] + [diversity_cell(row["hands"].get(h)) for h in hands]
         cells += [success_cell(row["mean"]), diversity_cell(row["mean"])]
         lines.append("| " + " | ".join(cells) + " |")
@@ -54,7 +78,7 @@ def markdown_table(report: dict) -> str:
         "Success: % of simulated grasps that hold the object; [95 % Wilson interval] over all seeds pooled; ± the std of the "
         "per-seed rates; n grasps. Diversity: mean std of the joint angles over successful grasps (rad). Mean: over hands.",
     ]
-    objects = {row["label"]: row["objects"] for row in report["methods"]}
+    objects = {row["label"]: row["objects"] for row in methods}
     for label, names in objects.items():
         notes.append(f"{label}: objects {', '.join(names)}.")
     return "\n".join(lines) + "\n\n" + "\n".join(notes) + "\n"
@@ -62,18 +86,23 @@ def markdown_table(report: dict) -> str:
 
 def csv_rows(report: dict) -> list[dict]:
     rows = []
-    for row in report["methods"]:
-        for hand, entry in list(row["hands"].items()) + [("mean", row["mean"])]:
-            low, high = entry["wilson95"]
-            seconds = entry.get("seconds_per_grasp", {})
-            rows.append({
-                "method": row["label"], "hand": hand, "grasps": entry["grasps"], "succeeded": entry.get("succeeded", ""),
-                "success": entry["success"], "wilson_low": low, "wilson_high": high, "seeds": len(report["seeds"]),
-                "seed_std": entry.get("seed_std"), "joint_std": entry.get("joint_std"), "dro_std": entry.get("dro_std"),
-                "ik_under_2mm": entry.get("ik_under_2mm", ""), "contacts_s_per_grasp": seconds.get("contacts", ""),
-                "ik_s_per_grasp": seconds.get("ik", ""),
-            })
+    for protocol, methods in _by_protocol(report).items():
+        for row in methods:
+            for hand, entry in list(row["hands"].items()) + [("mean", row["mean"])]:
+                rows.append(_csv_row(report, protocol, row["label"], hand, entry))
     return rows
+
+
+def _csv_row(report: dict, protocol: str, label: str, hand: str, entry: dict) -> dict:
+    low, high = entry["wilson95"]
+    seconds = entry.get("seconds_per_grasp", {})
+    return {
+        "protocol": protocol, "method": label, "hand": hand, "grasps": entry["grasps"], "succeeded": entry.get("succeeded", ""),
+        "success": entry["success"], "wilson_low": low, "wilson_high": high, "seeds": len(report["seeds"]),
+        "seed_std": entry.get("seed_std"), "joint_std": entry.get("joint_std"), "dro_std": entry.get("dro_std"),
+        "ik_under_2mm": entry.get("ik_under_2mm", ""), "contacts_s_per_grasp": seconds.get("contacts", ""),
+        "ik_s_per_grasp": seconds.get("ik", ""),
+    }
 
 
 def bar_chart(report: dict, path: Path) -> None:

@@ -161,7 +161,8 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     generation = GenerationConfig(ranks=tuple(settings.get("ranks", (0, 20, 50, 100))), candidates=int(settings.get("candidates", 1)), ik=ik)
     if on_stage:
         on_stage("evaluate")
-    report = evaluate(methods, DatasetInputs(data), assets, settings.get("protocol", "gendexgrasp"), generation,
+    protocols = settings.get("protocols", settings.get("protocol", ["gendexgrasp", "strict"]))
+    report = evaluate(methods, DatasetInputs(data), assets, [protocols] if isinstance(protocols, str) else list(protocols), generation,
                       range(seeds or int(settings.get("seeds", 1))), out / "eval", workers, on_stage=on_stage, on_grasp=on_grasp,
                       about={"name": recipe.name, "scale": scale, "recipe": recipe.source, "description": recipe.description, "paper": recipe.paper})
     write_tables(report, out / "eval")

@@ -8,7 +8,7 @@ rows:
   - {label: frozen, model: geomatchpp, init_encoders: GeoMatch}
   - {label: finetuned, model: geomatchpp_finetune, init_encoders: GeoMatch}
   - {label: scratch, model: geomatchpp_scratch}
-eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
+eval: {protocols: [gendexgrasp, strict], ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
 scales:
   paper: {}
   small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005, model_args: {input_scale: 20.0}}

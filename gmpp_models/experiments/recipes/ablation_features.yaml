@@ -9,7 +9,7 @@ rows:
   - {label: joints only, model: geomatchpp_joints, init_encoders: GeoMatch}
   - {label: links only, model: geomatchpp_links, init_encoders: GeoMatch}
   - {label: point clouds only, model: geomatchpp_pointcloud, init_encoders: GeoMatch}
-eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
+eval: {protocols: [gendexgrasp, strict], ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
 scales:
   paper: {}
   small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005, model_args: {input_scale: 20.0}}

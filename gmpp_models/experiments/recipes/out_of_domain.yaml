@@ -7,7 +7,7 @@ rows:
   - {label: GeoMatch, model: geomatch}
   - {label: GeoMatch++, model: geomatchpp, init_encoders: GeoMatch}
 baselines: [random]
-eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
+eval: {protocols: [gendexgrasp, strict], ik: gmpp, seeds: 1, ranks: [0, 20, 50, 100]}
 scales:
   paper: {}
   small: {suffix: _small, epochs: 40, batch_size: 16, lr: 0.0005, model_args: {input_scale: 20.0}}
