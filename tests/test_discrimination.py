@@ -224,7 +224,7 @@ def test_compliant_root_yields_load_over_stiffness(pinch_on_box):
         scene.set_hand_state(q)
         targets = np.concatenate([scene.root_values(q), q[9:]])
         scene.drive(targets)
-        for _ in range(protocol.steps(4.0)):
+        for _ in range(protocol.steps(10.0)):
             scene.step()
         import pybullet as p
 
@@ -232,7 +232,7 @@ def test_compliant_root_yields_load_over_stiffness(pinch_on_box):
         mass = sum(p.getDynamicsInfo(scene.hand_body, j, physicsClientId=scene.client)[0]
                    for j in range(2, p.getNumJoints(scene.hand_body, physicsClientId=scene.client)))
     sag = targets[2] - z
-    assert sag == pytest.approx(mass * 9.81 / 400.0, rel=0.05)  # F / K: the hand's weight over the stiffness
+    assert sag == pytest.approx(mass * 9.81 / 400.0, rel=0.03)  # F / K: the hand's weight over the stiffness
 
 
 # ------------------------------------------------------------------------------------------ factors and tables

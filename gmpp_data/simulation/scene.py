@@ -397,7 +397,7 @@ class Scene:
         p.setGravity(*world_gravity, physicsClientId=c)
         self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
         self.hand_body = self.object_body = self._constraint = None
-        self._targets = self._weight = None
+        self._targets = self._weight = self._load = None
         if hand is not None:
             self._load_hand(hand, hand_files, protocol)
         if object_files is not None:
@@ -528,8 +528,12 @@ class Scene:
         With ``hand.compliance`` the targets the motors see are moved every step by -tau/K (tau: each drive's
         torque in the previous step, K: the stiffness), so the servo's velocity (K/D)(target - q) becomes
         (K (target - q) - tau) / D, the overdamped implicit PD's: a drive pushed by a steady load F settles F/K
-        off its target instead of holding it until the effort cap gives way."""
+        off its target instead of holding it until the effort cap gives way. tau is low-passed at the drive's own
+        rate K/D: the motor's torque also carries the links' inertial forces, and fed back unfiltered they make the
+        loop unstable once a link's mass exceeds dt D (gendexgrasp's 10000 kg/m^3 hand at D = 400 ran away to
+        the effort caps)."""
         self._targets = np.asarray(targets, dtype=np.float64).copy()
+        self._load = None
         self._command(self._targets)
 
     def _command(self, targets: np.ndarray) -> None:
@@ -588,7 +592,11 @@ class Scene:
         """
         c, body = self.client, self.object_body
         if self._targets is not None and self.protocol.hand.compliance:
-            self._command(self._targets - self.drive_torques() / self.protocol.hand.stiffness)
+            settings = self.protocol.hand
+            rate = min(1.0, self.protocol.physics.time_step * settings.stiffness / settings.damping)
+            torques = self.drive_torques()
+            self._load = torques if self._load is None else self._load + rate * (torques - self._load)
+            self._command(self._targets - self._load / settings.stiffness)
         linear_factor, angular_factor = self._damping if body is not None else (1.0, 1.0)
         if (linear_factor, angular_factor) != (1.0, 1.0):
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
