@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 from typer.testing import CliRunner
 
 from cli.main import app
@@ -193,6 +194,29 @@ def _run(protocol, q, hand, obj):
     with Scene() as scene:
         return simulate_grasp(scene, protocol, q, hand, build_hand_urdf(hand, protocol.hand), obj, object_files, interior,
                               np.random.default_rng(0))
+
+
+def _finger_gap(hand, q) -> float:
+    """Smallest distance from the finger surfaces to the box (exact for an axis-aligned box)."""
+    meshes = hand.posed_link_meshes(q)
+    points = np.concatenate([trimesh.sample.sample_surface(m, 3000, seed=0)[0] for k, m in meshes.items() if k != "palm"])
+    return float(np.linalg.norm(np.maximum(np.abs(points) - BOX_HALF, 0.0), axis=1).min())
+
+
+def test_strict_passes_a_real_squeeze_and_fails_the_same_hand_far_away(pinch_on_box):
+    """proc_pinch2 closed to 1 mm of the box faces (bisection on the exact box distance) carries the box's
+    weight and pushes under strict; 30 cm away it does not."""
+    pinch, box, q = pinch_on_box
+    low, high = 0.0, 0.8
+    for _ in range(25):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if _finger_gap(pinch, np.concatenate([q[:9], [middle] * pinch.dof])) > 0.001 else (low, middle)
+    good = np.concatenate([q[:9], [low] * pinch.dof])
+    record = _run(load_protocol("strict"), good, pinch, box)
+    assert record["success"] and record["max_window_distance"] < 0.005, record["windows"]
+    far = good.copy()
+    far[0] += 0.3
+    assert not _run(load_protocol("strict"), far, pinch, box)["success"]
 
 
 def test_strict_rejects_a_grasp_that_holds_only_by_overlap(pinch_on_box):

@@ -6,13 +6,15 @@
     results["success_rate"]["per_hand"]
 
 Modules, in the order a grasp meets them:
-- protocols: the versioned presets (``gendexgrasp``, ``dro``) and user protocol files, validated;
+- protocols: the versioned presets (``gendexgrasp``, ``dro``, gmpp's own ``strict``) and user protocol files, validated;
 - scene: generated hand and object URDFs (cached by content hash) and the pybullet scene;
 - controller: closing targets (GenDexGrasp's one Adam step along the hand normals, DRO-Grasp's outer/inner);
 - runner: one grasp's test, and many over worker processes;
 - metrics: success rates, diversity, start-pose penetration;
 - results: the results JSON and the trajectory HDF5;
-- evaluate: a MultiDex file end to end.
+- evaluate: a MultiDex file end to end;
+- discrimination: perturbed grasps, random poses and protocol factors, to check that a test separates good
+  grasps from bad ones (the report: gmpp_models.evaluation.discrimination).
 How the port follows the IsaacGym tests, and where and why it deviates: docs/simulation.md.
 """
 

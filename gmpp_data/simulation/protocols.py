@@ -1,7 +1,8 @@
 """Evaluation protocols: every number of a simulated grasp test, as a validated, versioned YAML file.
 
-Two presets ship in ``gmpp_data/simulation/protocols/``: ``gendexgrasp`` (GenDexGrasp's IsaacGym force test)
-and ``dro`` (DRO-Grasp's). Their sources and every deviation are documented in docs/simulation.md. A user's
+Three presets ship in ``gmpp_data/simulation/protocols/``: ``gendexgrasp`` (GenDexGrasp's IsaacGym force test),
+``dro`` (DRO-Grasp's) and ``strict`` (gmpp's own, not a reference project's: the object's weight, friction 2,
+pushes scaled to the weight, compliant drives, a start-pose penetration limit). Their sources and every deviation are documented in docs/simulation.md. A user's
 protocol is a YAML file with the same sections; ``extends: gendexgrasp`` starts from a preset and overrides only
 what it names. Unknown sections or keys, wrong types and out-of-range values are one-line `ConfigError`s naming
 the file and the key, so a typo never passes silently.
