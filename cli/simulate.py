@@ -31,7 +31,7 @@ from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console
 def simulate(
     grasps: Path = typer.Argument(..., help="MultiDex-format .pt file: {'info', 'metadata': [(q, object, hand), ...]}."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder (urdf/, object/); needed for MultiDex hands and objects."),
-    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Preset (gendexgrasp, dro) or a protocol YAML file (docs/simulation.md)."),
+    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Preset (gendexgrasp, dro: the reference tests; strict: gmpp's own) or a protocol YAML file (docs/simulation.md)."),
     overrides: Optional[List[str]] = typer.Option(None, "--set", help="Override one protocol value, section.key=value (repeatable), e.g. push.duration=0.5."),
     out: Path = typer.Option(..., "--out", help="Results JSON, written when the run is complete."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes, each with its own pybullet client (and for a new hand's collision pieces, before); results do not depend on it."),

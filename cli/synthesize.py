@@ -36,7 +36,7 @@ def synthesize(
     per_object: int = typer.Option(16, "--per-object", min=1, help="Grasps to keep per object."),
     out: Path = typer.Option(..., "--out", help="Output folder; writes OUT/<hand>/<hand>.pt."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp data folder (or folder of URDFs and meshes)."),
-    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Physics filter: a gmpp simulate protocol (gendexgrasp, dro, FILE.yaml) or none."),
+    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Physics filter: a gmpp simulate protocol (gendexgrasp, dro, strict, FILE.yaml) or none."),
     workers: int = typer.Option(1, "--workers", min=1, help="Objects synthesised in parallel."),
     ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Same seed, same output file."),
