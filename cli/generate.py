@@ -22,7 +22,7 @@ from rich.table import Table
 from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
 
-DEFAULT_EVAL_PROTOCOLS = ("gendexgrasp", "strict")  # the paper-faithful preset first, then gmpp's strict test
+DEFAULT_EVAL_PROTOCOLS = ("gendexgrasp",)  # the paper's; strict beside it on request (it fails most dataset grasps yet: docs/simulation.md)
 RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
 CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
@@ -105,7 +105,7 @@ def evaluate(
     data: Path = typer.Option(..., "--data", help="The dataset the models were trained on (its clouds, graphs and splits)."),
     out: Path = typer.Option(..., "--out", help="Folder for grasps, simulation results, report.json and table.md/.csv/.png."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    protocol: Optional[List[str]] = typer.Option(None, "--protocol", help="Simulation protocols side by side (preset or YAML file; repeat or comma-separate), the paper-faithful first. Default: gendexgrasp, strict."),
+    protocol: Optional[List[str]] = typer.Option(None, "--protocol", help="Simulation protocols side by side (preset or YAML file; repeat or comma-separate), the paper-faithful first, e.g. gendexgrasp,strict. Default: gendexgrasp."),
     baseline: Optional[List[str]] = typer.Option(None, "--baseline", help="Add a baseline row, same IK and simulator: 'random' (random contacts) or 'dataset' (the dataset's own grasps' contacts: the ceiling)."),
     label: Optional[List[str]] = typer.Option(None, "--label", help="Row label per --model (default: the model's registry name)."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),

@@ -9,7 +9,7 @@ rows:
   - {label: GeoMatch++ (small), model: geomatchpp_scratch}
 baselines: [random, dataset]   # dataset: the shipped grasps' own contacts, the ceiling of IK and simulator
 # 8 grasps per pair from the top 5 % of keypoint 0's map: GeoMatch's ranks 0-100 of 2048 points, scaled to the demo's 1024
-eval: {protocols: [gendexgrasp, strict], ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 40, 50]}
+eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 40, 50]}
 scales:
   # clouds of ~0.1 m scaled to unit size; positives are ~2 % of 1024 points, so a balanced BCE weight of ~50;
   # 4 epochs of ~1,330 grasps (about 330 steps): the three trainings take ~9 minutes side by side on 2 cores
