@@ -106,7 +106,7 @@ CASES = [
     Case("simulate", "an unknown protocol preset", lambda d, s: ["simulate", s["grasps"], "--protocol", "lenient", "--out", "OUT.json"], "lenient"),
     Case("generate", "a checkpoint folder that does not exist", lambda d, s: ["generate", "--model", d / "ckpt", "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"], "ckpt"),
     Case("generate", "a checkpoint whose weights are NaN", lambda d, s: ["generate", "--model", s["nan"], "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"], "NaN"),
-    Case("generate", "a hand the dataset does not have", lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "no_hand", "--objects", "primitive+ball", "--out", "OUT.pt"], "no_hand"),
+    Case("generate", "a hand the dataset does not have", lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "no_hand", "--objects", "primitive+ball", "--out", "OUT.pt"], "no hand 'no_hand' in the dataset (it has: proc_pinch2)"),
     Case("generate", "ranks that are not numbers", lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "proc_pinch2", "--ranks", "a,b", "--objects", "primitive+ball", "--out", "OUT.pt"], "ranks"),
     Case("synthesize", "a URDF that does not exist", lambda d, s: ["synthesize", "--hand", d / "none.urdf", "--objects", "primitive+ball", "--out", "OUT"], "none.urdf"),
     Case("synthesize", "a URDF that is malformed XML", lambda d, s: ["synthesize", "--hand", _text(d / "bad.urdf", "<robot name='r'><link name='a'>"), "--objects", "primitive+ball", "--out", "OUT"], "malformed XML"),

@@ -93,12 +93,13 @@ class DatasetInputs:
 
     def hand_reference(self, name: str) -> str:
         """What `load_hand` takes for a stored hand: the URDF path the dataset recorded for a hand given by path
-        (checked against its sha256), else the name."""
+        (checked against its sha256), else the name. A hand the dataset lacks has no cloud or graph to predict
+        from: an error that names the dataset's hands."""
         from gmpp_data.dataset import open_dataset
         from gmpp_data.hands.catalog import hand_reference
 
         if name not in self.hands:
-            return name
+            raise GmppError(f"{self.path}: no hand '{name}' in the dataset (it has: {', '.join(self.hands)})")
         with open_dataset(self.path) as file:
             record = file[f"hands/{name}"].attrs.get("reference")
         return hand_reference(name, json.loads(record) if record else None, str(self.path))
