@@ -85,7 +85,8 @@ def load_pt(path: Path):
 
 
 def read_multidex(
-    path: Path, q_dims: Mapping[str, int] | None = None, objects: Iterable[str] | None = None, hands: Iterable[str] | None = None
+    path: Path, q_dims: Mapping[str, int] | None = None, objects: Iterable[str] | None = None, hands: Iterable[str] | None = None,
+    data=None,
 ) -> GraspSet:
     """Read a MultiDex ``.pt`` (or a contact-map dataset) and validate every record.
 
@@ -95,8 +96,10 @@ def read_multidex(
     q_dims : hand name -> expected q length (9 + DoF); records of other hands are an error. None: no hand check.
     objects : known object names; records naming others are an error. None: no object check.
     hands : keep only records of these hands (others are skipped unchecked). None: keep all.
+    data : the file's contents as `load_pt(path)` returned them, when the caller has read it already (a large
+        file is not read twice).
     """
-    data = load_pt(path)
+    data = load_pt(path) if data is None else data
     if not isinstance(data, dict) or "metadata" not in data:
         raise GmppError(f"{path}: not a MultiDex file (expected a dict with 'info' and 'metadata')")
     metadata = data["metadata"]

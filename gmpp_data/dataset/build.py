@@ -141,7 +141,7 @@ def read_grasps(files: list[Path], assets: Path | None, hands: Iterable[str] | N
             except AssetError:
                 continue  # not a hand gmpp can find: reported per record by read_multidex as an unknown hand
             q_dims[name] = load_hand(references[name], assets).q_dim  # a hand that is found but broken says why
-        grasps = read_multidex(path, q_dims=q_dims, objects=None if skip_unknown_objects else known_objects, hands=kept)
+        grasps = read_multidex(path, q_dims=q_dims, objects=None if skip_unknown_objects else known_objects, hands=kept, data=data)
         report["records_read"] += len(grasps)
         for index, q, object_name, hand_name in zip(grasps.record_index, grasps.q, grasps.object_names, grasps.hand_names):
             if object_name not in known_objects:
