@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -140,21 +139,3 @@ def export_object(name: str, out_dir: Path, settings: ExportSettings) -> dict:
         "object": name, "points": len(points), "volume_cm3": stats["volume"] * 1e6,
         "watertight": stats["is_watertight"], "pieces": len(pieces), "extent_cm": max(stats["extents"]) * 100,
     }
-
-
-def export_embedded_assets(out_dir: Path, settings: ExportSettings = ExportSettings(), on_item: Callable[[str], None] | None = None) -> dict:
-    """Export every embedded hand and object; `on_item(name)` is called after each (for progress bars).
-    Writes `<out>/assets.json` with the summary rows and settings."""
-    out_dir = Path(out_dir)
-    hands, objects = [], []
-    for name in EMBEDDED_HANDS:
-        hands.append(export_hand(name, out_dir, settings))
-        if on_item:
-            on_item(name)
-    for name in EMBEDDED_OBJECTS:
-        objects.append(export_object(name, out_dir, settings))
-        if on_item:
-            on_item(name)
-    summary = {"settings": settings.__dict__, "hands": hands, "objects": objects}
-    (out_dir / "assets.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary

@@ -6,6 +6,7 @@ dependencies), so neither the checkout nor its editable install can be imported 
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -20,7 +21,9 @@ ZOO_MODEL = "gmpp_demo_holdout_proc_pinch2"
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("wheel")
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q", "-w", str(folder)],
+    source = folder / "source"  # a copy: setuptools builds in the source tree (build/, *.egg-info)
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "demo-out", ".pytest_cache"))
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(folder)],
                            cwd=folder, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(folder.glob("gmpp-*.whl"))

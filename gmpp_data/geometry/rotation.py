@@ -56,11 +56,3 @@ def matrix_from_rpy(rpy) -> np.ndarray:
             [-sp, cp * sr, cp * cr],
         ]
     )
-
-
-def transform_from_xyz_rpy(xyz, rpy) -> np.ndarray:
-    """(4, 4) homogeneous transform from a URDF origin."""
-    transform = np.eye(4)
-    transform[:3, :3] = matrix_from_rpy(rpy)
-    transform[:3, 3] = np.asarray(xyz, dtype=np.float64)
-    return transform

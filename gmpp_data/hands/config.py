@@ -232,12 +232,6 @@ def load_config_file(path: Path) -> HandConfig:
     return config_from_dict(load_yaml_file(path, "hand config file"), str(path))
 
 
-def builtin_config_names() -> list[str]:
-    """Hands with a configuration shipped inside gmpp."""
-    folder = resources.files("gmpp_data.hands") / "configs"
-    return sorted(entry.name[: -len(".yaml")] for entry in folder.iterdir() if entry.name.endswith(".yaml"))
-
-
 def builtin_config(name: str) -> HandConfig | None:
     """The shipped configuration for `name`, or None."""
     entry = resources.files("gmpp_data.hands") / "configs" / f"{name}.yaml"

@@ -17,7 +17,6 @@ so a grasp's record does not depend on the worker count, the order, or the other
 
 from __future__ import annotations
 
-import os
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from multiprocessing import get_all_start_methods, get_context
@@ -344,8 +343,3 @@ def _worker_context():
         context.set_forkserver_preload(["gmpp_data.simulation"])
         return context
     return get_context("spawn")
-
-
-def default_workers() -> int:
-    """All cores the process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)

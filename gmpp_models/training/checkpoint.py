@@ -121,7 +121,7 @@ def read_checkpoint(folder: Path) -> dict:
     try:
         return {"weights": load_file(folder / "model.safetensors"), "optimizer": load_file(folder / "optimizer.safetensors"),
                 "rng": load_file(folder / "rng.safetensors"), "trainer": json.loads((folder / "trainer_state.json").read_text()),
-                "config": json.loads((folder / "config.json").read_text())}
+                "config": json.loads((folder / "config.json").read_text()), "folder": folder}
     except (OSError, ValueError, SafetensorError) as error:  # json.JSONDecodeError is a ValueError
         message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise GmppError(f"{folder.name}: damaged checkpoint ({message[:120]})") from None
@@ -155,7 +155,7 @@ def load_checkpoint(saved: dict, model, optimizer: torch.optim.Optimizer, scaler
     current_names = _parameter_names(model, optimizer)
     saved_names = [g["params"] for g in trainer["param_groups"]]
     if saved_names != current_names:
-        raise GmppError(f"{folder}: the optimizer was saved for other parameters (frozen/trainable sets differ)")
+        raise GmppError(f"{saved['folder']}: the optimizer was saved for other parameters (frozen/trainable sets differ)")
     per_parameter: dict[str, dict] = {}
     for key, value in tensors.items():
         name, _, field = key.rpartition("/")
