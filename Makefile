@@ -17,6 +17,7 @@ $(VENV)/.installed: pyproject.toml setup.py constraints.txt
 install: $(VENV)/.installed
 
 test: install
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -n $(WORKERS) --dist loadgroup -q
 
 demo: install

@@ -140,13 +140,13 @@ def main() -> None:
             ratio = f"{median(runs[1]) / median(seconds):.2f}x 1 worker" if workers == 2 else ""
             rows.append([f"`preprocess --workers {workers}`, {', '.join(HANDS)} on {len(OBJECTS)} objects, start-up included", str(args.grasps),
                          spread(seconds), f"{args.grasps / median(seconds):.0f}", ratio])
-            rows.append([f"  of which: reading the grasps and the static data (to the grasp phase)", "", spread([a for a, _ in STAGES[workers]]), "", ""])
+            rows.append(["  of which: reading the grasps and the static data (to the grasp phase)", "", spread([a for a, _ in STAGES[workers]]), "", ""])
             rows.append([f"  of which: to the first written chunk of {PreprocessConfig().chunk} grasps (worker start-up included)", "", spread([b for _, b in STAGES[workers]]), "", ""])
             print(" | ".join(rows[-3]), "\n" + " | ".join(rows[-2]), "\n" + " | ".join(rows[-1]), flush=True)
         if args.rss:
             for count in (2000, 20000):
                 source = make_source(args.assets, count, tmp / f"rss_{count}")
-                rows.append([f"peak RSS (MB) of `preprocess`, one worker", str(count), f"{peak_rss(source, args.assets, tmp / 'rss.h5'):.0f}", "", ""])
+                rows.append(["peak RSS (MB) of `preprocess`, one worker", str(count), f"{peak_rss(source, args.assets, tmp / 'rss.h5'):.0f}", "", ""])
                 print(" | ".join(rows[-1]), flush=True)
     path = write_report("preprocess", f"Load average {load} at the start. Per-grasp rows: one torch thread, the same grasps (near the objects' "
                         f"surfaces, `poses_near_surface`) batched in one chunk and in a loop of one-grasp calls of the same functions, "

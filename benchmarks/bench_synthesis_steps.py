@@ -5,7 +5,7 @@
         '[{"iterations": 200}, {"iterations": 400}]' | tee -a docs/benchmarks/synthesis_steps.txt
 """
 import sys, time, json
-import numpy as np, torch
+import torch
 torch.set_num_threads(1)
 from pathlib import Path
 from gmpp_data.hands import load_hand

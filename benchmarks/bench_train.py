@@ -31,7 +31,6 @@ import math
 import os
 import subprocess
 import sys
-import time
 
 import torch
 import torch.nn.functional as F

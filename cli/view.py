@@ -15,7 +15,7 @@ from typing import Optional
 
 import typer
 
-from cli.common import OVERWRITE_HELP, claim_output, console, handles_errors
+from cli.common import claim_output, console, handles_errors
 from gmpp_data.errors import GmppError
 
 KINDS = {".h5": "dataset", ".hdf5": "dataset", ".json": "results", ".pt": "grasps"}

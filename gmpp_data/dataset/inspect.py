@@ -146,7 +146,7 @@ def validate_dataset(path: Path) -> list[str]:
             if problems:
                 continue
             h, g = file[f"hands/{hand}"], file[f"grasps/{hand}"]
-            dof, links, n = int(h.attrs["dof"]), len(h["link_names"]), len(h["keypoint_names"])
+            dof, links = int(h.attrs["dof"]), len(h["link_names"])
             count = g["q"].shape[0]
             if g["q"].shape != (count, 9 + dof):
                 problems.append(f"grasps/{hand}/q: shape {g['q'].shape}, expected ({count}, {9 + dof})")
