@@ -175,14 +175,14 @@ def _resolved_paths(config: TrainConfig) -> dict:
 def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device, dist_state) -> TrainResult:
     out = Path(config.out)
     checkpoints = out / "checkpoints"
-    existing, saved_state, skipped = None, None, []
+    saved_state, skipped = None, []
     if not config.resume:
         if latest_checkpoint(checkpoints) is not None or any(checkpoints.glob("epoch_*")):
             raise GmppError(f"{out} already holds a run (checkpoints in {checkpoints}): pass --resume to continue it, or choose another --out")
     else:
         if not any(checkpoints.glob("epoch_*")):
             raise GmppError(f"{out}: nothing to resume (no checkpoint in {checkpoints})")
-        existing, saved_state, skipped = resumable_checkpoint(checkpoints)
+        _, saved_state, skipped = resumable_checkpoint(checkpoints)
         try:
             saved_run = json.loads((out / "run.json").read_text())
         except (OSError, ValueError) as error:
