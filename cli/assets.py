@@ -95,7 +95,7 @@ def check(
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         hand = load_hand(str(urdf), None, config)
-    report = check_hand(hand)
+        report = check_hand(hand)
     report["warnings"] = [str(w.message) for w in caught]
     if json:
         print_json(report)

@@ -56,3 +56,15 @@ def test_check_prints_a_configuration_that_loads_back(tmp_path):
     again = runner.invoke(app, ["assets", "check", str(FIXTURES / "tiny_hand.urdf"), "--config", str(config), "--json"])
     assert json.loads(again.output)["keypoints"] == report["keypoints"]
     assert json.loads(again.output)["config_source"] == str(config)
+
+
+def test_check_warns_about_links_that_will_touch_nothing():
+    """tiny_hand.urdf declares visuals only: pybullet gives such links no collision, so check names them."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(FIXTURES / "tiny_hand.urdf").getroot()
+    visual_only = [link.get("name") for link in root.iter("link") if link.find("visual") is not None and link.find("collision") is None]
+    report = json.loads(runner.invoke(app, ["assets", "check", str(FIXTURES / "tiny_hand.urdf"), "--json"]).output)
+    warning = [w for w in report["warnings"] if "no <collision>" in w]
+    assert len(visual_only) == 5 and len(warning) == 1
+    assert warning[0].startswith(f"link(s) {', '.join(visual_only)} have a <visual>")

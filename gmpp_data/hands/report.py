@@ -3,6 +3,8 @@ about what gmpp derived from a URDF (joints, links, keypoints, morphology), as J
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from gmpp_data.hands.hand import Hand
@@ -64,7 +66,12 @@ def hand_summary(hand: Hand, rest_pose: str | None = None) -> dict:
 
 def check_hand(hand: Hand, points: int = 1000, seed: int = 0) -> dict:
     """Run what every gmpp stage will ask of a hand (FK, rest-pose cloud, keypoints, morphology graph) and
-    report the derived configuration. Raises GmppError on the first problem."""
+    report the derived configuration. Raises GmppError on the first problem; warns (`warnings`) about what
+    works but will surprise: links the simulator will not let touch anything."""
+    visual_only = [link.name for link in hand.robot.links if link.visuals and not link.collisions]
+    if visual_only:
+        warnings.warn(f"link(s) {', '.join(visual_only)} have a <visual> but no <collision>: gmpp simulate gives them no collision "
+                      "pieces (as the URDF says), so they pass through the object; add a <collision> to make them touch")
     summary = hand_summary(hand)
     cloud = rest_pose_cloud(hand, count=points, seed=seed)
     summary["point_cloud"] = {
