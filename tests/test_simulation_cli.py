@@ -67,6 +67,9 @@ def test_results_file_records_everything(grasp_file, tmp_path):
     assert data["protocol"]["name"] == "gendexgrasp" and data["protocol"]["version"] == 1
     assert data["protocol"]["parameters"]["push"]["duration"] == 0.05  # the override is recorded
     assert set(data["versions"]) >= {"pybullet", "numpy", "gmpp", "coacd", "python"}
+    import torch
+
+    assert data["versions"]["torch_cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert data["inputs"]["grasps"]["sha256"] == hashlib.sha256(grasp_file.read_bytes()).hexdigest()
     assert set(data["inputs"]["hands"]) == {"proc_pinch2", "proc_tri3"}
     assert all(len(h["simulation_urdf_sha256"]) == 64 and h["meshes"] is not None for h in data["inputs"]["hands"].values())

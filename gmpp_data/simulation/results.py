@@ -32,13 +32,17 @@ PACKAGES = ("gmpp", "pybullet", "numpy", "coacd", "trimesh", "scipy", "torch")
 
 
 def package_versions() -> dict[str, str | None]:
-    """Installed versions of the packages that shape the numbers, plus Python's."""
+    """Installed versions of the packages that shape the numbers, plus Python's, and the instruction set torch's
+    kernels use here (AVX2, AVX512, ...): another one rounds differently (docs/reliability.md)."""
+    import torch
+
     versions = {"python": platform.python_version()}
     for name in PACKAGES:
         try:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
+    versions["torch_cpu_capability"] = torch.backends.cpu.get_cpu_capability()
     return versions
 
 
