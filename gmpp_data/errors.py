@@ -6,6 +6,13 @@ else is a bug and keeps its traceback.
 """
 
 
+def first_line(error: BaseException, limit: int = 160) -> str:
+    """An exception's message cut to its first line and `limit` characters (its type's name when it has no
+    message), for quoting a library's error inside a one-line GmppError."""
+    text = str(error).strip()
+    return (text.splitlines()[0] if text else type(error).__name__)[:limit]
+
+
 class GmppError(Exception):
     """A problem with the user's input, described in one line."""
 

@@ -23,7 +23,7 @@ from typing import Iterable, Mapping
 import numpy as np
 import torch
 
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 from gmpp_data.paths import atomic_write
 
 MAX_REPORTED = 5
@@ -80,8 +80,7 @@ def load_pt(path: Path):
         what = f"it references {found.group(1)}" if found else "its pickle is not plain tensors and containers"
         raise GmppError(f"{path}: refused to unpickle, {what} (untrusted .pt files are loaded with weights_only=True)") from None
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError, ValueError, KeyError) as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise GmppError(f"{path}: not a readable torch file, truncated or corrupt ({message[:160]})") from None
+        raise GmppError(f"{path}: not a readable torch file, truncated or corrupt ({first_line(error)})") from None
 
 
 def read_multidex(

@@ -29,7 +29,7 @@ from safetensors.torch import load_file, save_file
 
 import gmpp_data
 from gmpp_data.dataset.schema import SCHEMA_VERSION
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 
 FORMAT_NAME = "gmpp-model"
 FORMAT_VERSION = 1
@@ -142,7 +142,7 @@ def from_pretrained(path, map_location: str | torch.device = "cpu"):
     try:
         state = load_file(weights_file, device=str(map_location))
     except (SafetensorError, OSError, ValueError) as error:
-        raise GmppError(f"{weights_file}: not a readable safetensors file ({str(error).splitlines()[0][:120]})") from None
+        raise GmppError(f"{weights_file}: not a readable safetensors file ({first_line(error, 120)})") from None
     broken = [key for key, tensor in state.items() if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
     if broken:
         raise GmppError(f"{weights_file}: {len(broken)} tensor(s) hold NaN or infinite values ({', '.join(broken[:3])}{' ...' if len(broken) > 3 else ''}): refused")

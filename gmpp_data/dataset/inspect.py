@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 
 from gmpp_data.dataset.schema import FORMAT_NAME, GRASP_FEATURES, HAND_FEATURES, OBJECT_FEATURES, ROOT_DATASETS, SCHEMA_VERSION, SPLIT_FEATURES
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 
 OPTIONAL = {"mesh_vertices", "mesh_faces", "link_mesh_offsets", "link_mesh_vertices", "link_mesh_faces"}
 
@@ -22,7 +22,7 @@ def open_dataset(path: Path) -> h5py.File:
     try:
         file = h5py.File(path, "r")
     except OSError as error:
-        raise GmppError(f"{path}: not a readable HDF5 file, corrupt or truncated ({str(error).splitlines()[0][:120]})") from None
+        raise GmppError(f"{path}: not a readable HDF5 file, corrupt or truncated ({first_line(error, 120)})") from None
     try:
         if file.attrs.get("format") != FORMAT_NAME:
             raise GmppError(f"{path}: an HDF5 file, but not a gmpp dataset (no format='{FORMAT_NAME}' attribute)")
@@ -39,8 +39,7 @@ def open_dataset(path: Path) -> h5py.File:
 
 def damaged(path: Path, error: Exception) -> GmppError:
     """The one-line error every reader gives for data HDF5 cannot read back (a damaged chunk, a missing key)."""
-    message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-    return GmppError(f"{path}: damaged dataset ({message[:160]}); check it with `gmpp validate`")
+    return GmppError(f"{path}: damaged dataset ({first_line(error)}); check it with `gmpp validate`")
 
 
 def unreadable_datasets(file: h5py.File) -> list[str]:
@@ -58,7 +57,7 @@ def unreadable_datasets(file: h5py.File) -> list[str]:
                 for selection in node.iter_chunks():
                     node[selection]
         except (OSError, ValueError, KeyError) as error:
-            problems.append(f"/{name}: unreadable ({str(error).strip().splitlines()[0][:120]})")
+            problems.append(f"/{name}: unreadable ({first_line(error, 120)})")
 
     file.visititems(read)
     return problems

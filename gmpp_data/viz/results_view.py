@@ -32,7 +32,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 from gmpp_data.viz.log_helpers import (
     FAILURE_COLOR,
     GRASP_TIMELINE,
@@ -234,7 +234,7 @@ def _read_trajectories(data: ResultsData, trajectory_file: Path) -> None:
                 replay.object_poses = group["object_pose"][()].astype(float)
                 replay.link_poses = group["link_poses"][()].astype(float)
     except OSError as error:
-        raise GmppError(f"{trajectory_file}: not a readable HDF5 file, corrupt or truncated ({str(error).splitlines()[0][:120]})") from None
+        raise GmppError(f"{trajectory_file}: not a readable HDF5 file, corrupt or truncated ({first_line(error, 120)})") from None
     except KeyError as error:
         raise GmppError(f"{trajectory_file}: damaged trajectory file ({str(error)[:120]})") from None
     data.poses = "trajectories"

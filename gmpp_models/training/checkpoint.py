@@ -27,7 +27,7 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 from gmpp_data.paths import atomic_write
 from gmpp_models.pretrained import save_pretrained
 
@@ -123,8 +123,7 @@ def read_checkpoint(folder: Path) -> dict:
                 "rng": load_file(folder / "rng.safetensors"), "trainer": json.loads((folder / "trainer_state.json").read_text()),
                 "config": json.loads((folder / "config.json").read_text()), "folder": folder}
     except (OSError, ValueError, SafetensorError) as error:  # json.JSONDecodeError is a ValueError
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise GmppError(f"{folder.name}: damaged checkpoint ({message[:120]})") from None
+        raise GmppError(f"{folder.name}: damaged checkpoint ({first_line(error, 120)})") from None
 
 
 def resumable_checkpoint(checkpoints: Path) -> tuple[Path, dict, list[str]]:
