@@ -238,7 +238,7 @@ class Protocol:
         data = {"name": self.name, "version": self.version, "description": self.description,
                 "reference": self.reference}
         for section in SECTIONS:
-            data[section] = _plain(asdict(getattr(self, section)))
+            data[section] = plain_data(asdict(getattr(self, section)))
         return data
 
     def derived(self) -> dict:
@@ -269,11 +269,13 @@ def damping_factor(rate: float, reference_step: float, dt: float) -> float:
     return per_reference_step ** (dt / reference_step)
 
 
-def _plain(value):
+def plain_data(value):
+    """`value` as JSON-ready plain data: dict keys as strings, tuples as lists, recursively (for settings written
+    into results and reports)."""
     if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
+        return {str(k): plain_data(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
+        return [plain_data(v) for v in value]
     return value
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from gmpp_data.dataset.splits import GENDEXGRASP_UNSEEN_OBJECTS
 from gmpp_data.errors import GmppError
 from gmpp_data.paths import atomic_write
+from gmpp_data.simulation.protocols import plain_data
 from gmpp_data.simulation.discrimination import (
     FACTORS,
     PERTURBATIONS,
@@ -237,7 +238,7 @@ def discrimination_report(sources: dict[str, Path], assets: Path | None, config:
                          "protocols": {name: cell(records[c]) for name, records in results.items()}})
         hands[hand_name] = {"source": str(source), "objects": {name: object_split(name) for name in used}, "conditions": rows,
                             "gap": gaps(rows, [p.name for p in protocols])}
-    return {"format": REPORT_FORMAT, "format_version": 1, "config": _plain(asdict(config)),
+    return {"format": REPORT_FORMAT, "format_version": 1, "config": plain_data(asdict(config)),
             "protocols": [{"name": p.name, "version": p.version, "source": p.source, "sha256": p.sha256} for p in protocols],
             "perturbations": {k: list(v) for k, v in PERTURBATIONS.items()}, "target": TARGET, "hands": hands,
             "versions": package_versions(), "run": {"seconds": round(time.time() - started, 1)}}
@@ -373,10 +374,3 @@ def write_discrimination(report: dict, out: Path, stem: str = "discrimination") 
     atomic_write(paths["markdown"], text.encode())
     return paths
 
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
