@@ -31,6 +31,19 @@ def assets() -> Path:
     return path
 
 
+def damage_first_chunk(source: Path, path: Path, key: str) -> Path:
+    """A copy of dataset `source` at `path` with 8 bytes overwritten in the middle of `key`'s first (gzip) chunk."""
+    import h5py
+
+    path.write_bytes(source.read_bytes())
+    with h5py.File(path, "r") as file:
+        chunk = file[key].id.get_chunk_info(0)
+    with open(path, "r+b") as handle:
+        handle.seek(chunk.byte_offset + chunk.size // 2)
+        handle.write(b"\xff" * 8)
+    return path
+
+
 @pytest.fixture(scope="module")
 def one_torch_thread():
     """Tests run two per machine (pytest -n 2): one torch thread each avoids oversubscription stalls."""

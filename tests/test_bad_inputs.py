@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import torch
 
+from conftest import damage_first_chunk
 from urdf_writers import box_link, joint, write_hand
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,16 +42,6 @@ def _text(path: Path, text: str) -> Path:
 def _fixed_only(path: Path) -> Path:
     """The palm and one box welded to it: nothing can move."""
     write_hand(path, "welded", [([box_link("tip", (0.01, 0.01, 0.01), (0, 0, 0))], [joint("j", "fixed", "palm", "tip", (0, 0, 0.1))])])
-    return path
-
-
-def _damaged_dataset(source: Path, path: Path) -> Path:
-    path.write_bytes(source.read_bytes())
-    with h5py.File(path, "r") as file:
-        chunk = file["grasps/proc_pinch2/soft_contact"].id.get_chunk_info(0)
-    with open(path, "r+b") as handle:
-        handle.seek(chunk.byte_offset + chunk.size // 2)
-        handle.write(b"\xff" * 8)
     return path
 
 
@@ -94,7 +85,7 @@ CASES = [
     Case("validate", "an HDF5 file that is not a gmpp dataset", lambda d, s: ["validate", s["foreign"]], "not a gmpp dataset"),
     Case("info", "a dataset whose preprocessing did not finish", lambda d, s: ["info", _incomplete_dataset(s["data"], d / "incomplete.h5")], "incomplete dataset"),
     Case("train", "a dataset that does not exist", lambda d, s: ["train", "--data", d / "none.h5", "--model", "geomatch_small", "--out", "OUT"], "not found"),
-    Case("train", "a dataset with a damaged gzip chunk", lambda d, s: ["train", "--data", _damaged_dataset(s["data"], d / "damaged.h5"), "--model", "geomatch_small", "--out", "OUT"], "damaged dataset"),
+    Case("train", "a dataset with a damaged gzip chunk", lambda d, s: ["train", "--data", damage_first_chunk(s["data"], d / "damaged.h5", "grasps/proc_pinch2/soft_contact"), "--model", "geomatch_small", "--out", "OUT"], "damaged dataset"),
     Case("train", "an unknown model", lambda d, s: ["train", "--data", s["data"], "--model", "no_such_model", "--out", "OUT"], "no_such_model"),
     Case("train", "a split the dataset does not have", lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--split", "holdout_nobody", "--out", "OUT"], "holdout_nobody"),
     Case("train", "--resume of a folder with no run", lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--resume", "--out", "OUT"], "nothing to resume"),

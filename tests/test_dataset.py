@@ -16,6 +16,7 @@ from cli.main import app
 from gmpp_data.dataset import GraspDataset, PreprocessConfig, collate_grasps, dataset_info, open_dataset, preprocess, validate_dataset
 from gmpp_data.errors import GmppError
 from gmpp_data.hands import load_hand
+from conftest import damage_first_chunk
 from grasp_fixtures import write_fixture
 
 runner = CliRunner()
@@ -178,17 +179,6 @@ def test_validate_finds_tampering(small_dataset, tmp_path):
     assert any("padded rows are not zero" in p for p in problems)
 
 
-def _damage_first_chunk(source, path, key):
-    """A copy of `source` with 8 bytes overwritten in the middle of `key`'s first (gzip) chunk."""
-    path.write_bytes(source.read_bytes())
-    with h5py.File(path, "r") as file:
-        chunk = file[key].id.get_chunk_info(0)
-    with open(path, "r+b") as handle:
-        handle.seek(chunk.byte_offset + chunk.size // 2)
-        handle.write(b"\xff" * 8)
-    return path
-
-
 @pytest.mark.parametrize("key", ["grasps/proc_tri3/soft_contact", "objects/primitive+can/mesh_faces"])
 def test_validate_reads_every_chunk_and_agrees_with_view_and_train(key, small_dataset, tmp_path):
     """A damaged chunk in data validate's own checks never look at (meshes) is found as well as one they read;
@@ -196,7 +186,7 @@ def test_validate_reads_every_chunk_and_agrees_with_view_and_train(key, small_da
     from gmpp_data.viz.dataset_view import read_pair
     from gmpp_models.training.data import prepare_data
 
-    path = _damage_first_chunk(small_dataset, tmp_path / "damaged.h5", key)
+    path = damage_first_chunk(small_dataset, tmp_path / "damaged.h5", key)
     problems = validate_dataset(path)
     assert problems == [f"/{key}: unreadable (Can't synchronously read data (filter returned failure during read))"]
     with pytest.raises(GmppError, match="damaged dataset") as viewed:
