@@ -77,18 +77,18 @@ def brute_force(hand, q, points, normals, points_local, link_index, patch, thres
     return keypoints, order, distance.min(-1) < threshold, soft, depth.max(1), depth.mean(1)
 
 
-@pytest.mark.parametrize("hand_name", ["shadowhand", "allegro"])
-def test_labels_and_soft_maps_equal_brute_force_on_real_hands(hand_name, assets, tmp_path):
-    hand = load_hand(hand_name, assets)
-    objects = ["contactdb+apple", "ycb+baseball"]
+def check_labels_against_brute_force(hand, objects, assets, tmp_path):
+    """Preprocess 6 grasps per object of `hand` and compare every label with `brute_force`."""
     write_fixture(tmp_path / "md", hand, objects, 6, assets, seed=1)
-    out = tmp_path / "real.h5"
+    out = tmp_path / "labels.h5"
     config = PreprocessConfig(chunk=5)
     preprocess(tmp_path / "md", out, assets, config=config)
     with open_dataset(out) as file:
-        g, h = file[f"grasps/{hand_name}"], file[f"hands/{hand_name}"]
+        g, h = file[f"grasps/{hand.name}"], file[f"hands/{hand.name}"]
         q = g["q"][...].astype(np.float64)
         names = [n.decode() for n in file["object_names"][...]]
+        assert sorted(names) == sorted(objects)
+        touching = 0
         for index, name in enumerate(names):
             rows = g["object_index"][...] == index
             points = file[f"objects/{name}/points"][...].astype(np.float64)
@@ -101,7 +101,20 @@ def test_labels_and_soft_maps_equal_brute_force_on_real_hands(hand_name, assets,
             assert np.abs(g["soft_contact"][rows] / 255.0 - soft).max() <= 0.5 / 255 + 1e-4
             np.testing.assert_allclose(g["penetration_max"][rows], deepest, atol=1e-5)
             np.testing.assert_allclose(g["penetration_mean"][rows], mean, atol=1e-6)
+            touching += int(active.sum()) + int((soft > 0.5).sum())
+    assert touching > 0  # the poses touch the objects, so the comparison covers active labels, not only zeros
     assert validate_dataset(out) == []
+
+
+@pytest.mark.parametrize("hand_name", ["shadowhand", "allegro"])
+def test_labels_and_soft_maps_equal_brute_force_on_real_hands(hand_name, assets, tmp_path):
+    check_labels_against_brute_force(load_hand(hand_name, assets), ["contactdb+apple", "ycb+baseball"], assets, tmp_path)
+
+
+@pytest.mark.parametrize("hand_name", ["proc_tri3", "proc_quad4"])
+def test_labels_and_soft_maps_equal_brute_force_on_procedural_hands(hand_name, tmp_path):
+    """The same oracle without GMPP_ASSETS: built-in procedural hands on primitive objects."""
+    check_labels_against_brute_force(load_hand(hand_name), PRIMITIVES, None, tmp_path)
 
 
 # ------------------------------------------------------------------------------ determinism, resume, workers
