@@ -38,8 +38,8 @@ PARTS = [
     ("  signed distance lookups", [("objects/sdf.py", "__call__")]),
     ("  backward passes", [("torch/autograd/__init__.py", "grad")]),
     ("physics filter", [("synthesis/pipeline.py", "__call__")]),
-    ("  pybullet stepping", [("simulation/scene.py", "step")]),
-    ("  scene and asset loading", [("simulation/scene.py", "load"), ("simulation/runner.py", "hand"), ("simulation/runner.py", "object")]),
+    ("  pybullet stepping", [("simulation/bullet_scene.py", "step")]),
+    ("  scene and asset loading", [("simulation/bullet_scene.py", "load"), ("simulation/runner.py", "hand"), ("simulation/runner.py", "object")]),
 ]
 
 

@@ -21,7 +21,7 @@ from gmpp_data.hands import load_hand
 from gmpp_data.multidex import read_multidex
 from gmpp_data.objects import load_object
 from gmpp_data.procedural import PROCEDURAL_GRIPPERS
-from gmpp_data.simulation import ObjectInterior, Scene, build_hand_urdf, build_object_urdf, load_protocol, simulate_grasp
+from gmpp_data.simulation import ObjectInterior, BulletScene, build_hand_urdf, build_object_urdf, load_protocol, simulate_grasp
 from gmpp_data.simulation.discrimination import (
     FACTORS,
     PERTURBATIONS,
@@ -166,7 +166,7 @@ def test_strict_free_object_falls_as_the_kinematics_says():
     protocol = load_protocol("strict")
     box = load_object("primitive+box_small")
     files = build_object_urdf(box, protocol.object)
-    with Scene() as scene:
+    with BulletScene() as scene:
         record = simulate_grasp(scene, protocol, None, object_asset=box, object_files=files)
     assert not record["success"]
     np.testing.assert_allclose(record["closing_displacement"], 0.0, atol=1e-9)  # weightless while the hand closes
@@ -191,7 +191,7 @@ def pinch_on_box():
 def _run(protocol, q, hand, obj):
     object_files = build_object_urdf(obj, protocol.object)
     interior = ObjectInterior(obj.mesh, object_files.pieces())
-    with Scene() as scene:
+    with BulletScene() as scene:
         return simulate_grasp(scene, protocol, q, hand, build_hand_urdf(hand, protocol.hand), obj, object_files, interior,
                               np.random.default_rng(0))
 
@@ -243,7 +243,7 @@ def test_compliant_root_yields_load_over_stiffness(pinch_on_box):
     protocol = load_protocol("strict", {"physics.gravity_bodies": "all", "physics.gravity_from": "start",
                                          "hand.stiffness": 400.0, "hand.damping": 400.0})
     files = build_hand_urdf(pinch, protocol.hand)
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, pinch, files)
         scene.set_hand_state(q)
         targets = np.concatenate([scene.root_values(q), q[9:]])

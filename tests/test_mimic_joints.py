@@ -318,13 +318,13 @@ def _scene_follower_error(scene, hand) -> tuple[float, float]:
 def test_scene_frames_match_fk_with_followers_set_from_the_master(four_bar):
     import dataclasses
 
-    from gmpp_data.simulation import Scene, build_hand_urdf, load_protocol
+    from gmpp_data.simulation import BulletScene, build_hand_urdf, load_protocol
 
     hand = load_hand(str(four_bar))
     protocol = load_protocol("dro")
     for root in ("movable", "fixed"):
         files = build_hand_urdf(hand, dataclasses.replace(protocol.hand, collision="none"), root)
-        with Scene() as scene:
+        with BulletScene() as scene:
             scene.load(protocol, hand, files)
             for q in _poses(hand, 4, seed=3):
                 scene.set_hand_state(q)
@@ -337,13 +337,13 @@ def test_simulated_closing_keeps_every_mimic_joint_on_its_master(four_bar, proto
     through `simulate_grasp` (the protocol's controller, then the push windows): within 0.05 rad (Bullet's
     iterative gear residual, docs/hands.md), where an uncoupled follower would be off by the master's travel."""
     from gmpp_data.objects import load_object
-    from gmpp_data.simulation import Scene, build_hand_urdf, build_object_urdf, load_protocol, simulate_grasp
+    from gmpp_data.simulation import BulletScene, build_hand_urdf, build_object_urdf, load_protocol, simulate_grasp
 
     hand = load_hand(str(four_bar))
     protocol = load_protocol(protocol_name)
     files = build_hand_urdf(hand, protocol.hand)
     q = np.concatenate([[0, 0, 0.2], [1, 0, 0, 0, 1, 0], [0.05]])  # far above the object
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, hand, files)
         scene.set_hand_state(q)
         assert _scene_follower_error(scene, hand)[0] < 1e-9
@@ -357,7 +357,7 @@ def test_simulated_closing_keeps_every_mimic_joint_on_its_master(four_bar, proto
 
     box = load_object("primitive+box_small")
     grasp = np.concatenate([[0, 0, -0.065], [1, 0, 0, 0, 1, 0], [0.3]])  # pads 2 mm off the faces
-    with Scene() as scene:
+    with BulletScene() as scene:
         record = simulate_grasp(scene, protocol, grasp, hand, files, box, build_object_urdf(box, protocol.object),
                                 rng=np.random.default_rng(0))
         error, master = _scene_follower_error(scene, hand)

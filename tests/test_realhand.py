@@ -43,7 +43,7 @@ def test_a_sample_resimulates_at_the_cards_rate(record, assets):
     run on a cold cache), simulated again under the card's seed: the card's rate lies in their 95 % interval."""
     from gmpp_data.objects import load_object
     from gmpp_data.simulation import GraspJob, RunSettings, load_protocol, run_grasps
-    from gmpp_data.simulation.scene import hull_gap
+    from gmpp_data.simulation.collision import hull_gap
 
     protocol = load_protocol(RECIPE["protocol"])
     convex = {name for name in record["objects"] if hull_gap(load_object(name, assets).mesh) <= protocol.object.hull_tolerance}

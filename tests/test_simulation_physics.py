@@ -12,7 +12,7 @@ from gmpp_data.objects import load_object
 from gmpp_data.procedural import PROCEDURAL_GRIPPERS
 from gmpp_data.simulation import (
     ObjectInterior,
-    Scene,
+    BulletScene,
     build_hand_urdf,
     build_object_urdf,
     load_protocol,
@@ -61,7 +61,7 @@ def run(protocol_name, q=None, hand=None, obj=None, fix_object=False, seed=0):
     object_files = build_object_urdf(obj, protocol.object)
     hand_files = build_hand_urdf(hand, protocol.hand) if hand is not None else None
     interior = ObjectInterior(obj.mesh, object_files.pieces()) if hand is not None else None
-    with Scene() as scene:
+    with BulletScene() as scene:
         return simulate_grasp(scene, protocol, q, hand, hand_files, obj, object_files, interior,
                               np.random.default_rng(seed), fix_object=fix_object)
 

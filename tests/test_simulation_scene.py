@@ -18,14 +18,14 @@ from gmpp_data.hands import load_hand
 from gmpp_data.objects import load_object
 from gmpp_data.simulation import (
     ROOT_JOINTS,
-    Scene,
+    BulletScene,
     build_hand_urdf,
     build_object_urdf,
     euler_xyz,
     load_protocol,
 )
 from gmpp_data.simulation.protocols import damping_factor
-from gmpp_data.simulation.scene import convex_pieces, hull_gap, thin_hull
+from gmpp_data.simulation.collision import convex_pieces, hull_gap, thin_hull
 
 TOLERANCE = 1e-4  # m (and unitless for rotations)
 
@@ -43,7 +43,7 @@ def random_poses(hand, count: int, seed: int, r6_noise: float = 0.0) -> np.ndarr
 def frames_error(hand, root: str, seed: int = 0) -> tuple[float, float]:
     protocol = load_protocol("dro")
     files = build_hand_urdf(hand, dataclasses.replace(protocol.hand, collision="none"), root)
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, hand, files)
         position_error = rotation_error = 0.0
         for q in random_poses(hand, 6, seed, r6_noise=0.05):
@@ -76,7 +76,7 @@ def test_virtual_root_is_intrinsic_xyz_euler():
     protocol = load_protocol("gendexgrasp")
     files = build_hand_urdf(hand, dataclasses.replace(protocol.hand, collision="none"), "movable")
     q = random_poses(hand, 1, seed=5)[0]
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, hand, files)
         scene.set_hand_state(q)
         values = [p.getJointState(scene.hand_body, scene.joint_index[name], physicsClientId=scene.client)[0]
@@ -126,7 +126,7 @@ def test_pybullet_inertia_matches_pieces():
     hand = load_hand("proc_tri3")
     protocol = load_protocol("gendexgrasp")
     files = build_hand_urdf(hand, protocol.hand, "fixed")
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, hand, files)
         index = scene.link_index["finger0_link0"]
         mass, _, moments = p.getDynamicsInfo(scene.hand_body, index, physicsClientId=scene.client)[:3]
@@ -155,7 +155,7 @@ def test_object_urdf_mass_and_frame():
     files = build_object_urdf(asset, protocol.object)
     assert files.mass == pytest.approx(10000.0 * 0.04**3)
     assert files.mesh_volume == pytest.approx(0.04**3)
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, object_files=files)
         position, orientation = scene.object_pose()
         assert scene.object_mass == pytest.approx(files.mass)
@@ -183,7 +183,7 @@ def test_drives_reach_targets_and_the_root_holds(name, assets):
     limits = hand.joint_limits
     q = np.concatenate([[0.01, 0.02, 0.03], [1, 0, 0, 0, 1, 0], limits.mean(axis=1)])
     target = limits[:, 0] + 0.8 * (limits[:, 1] - limits[:, 0])
-    with Scene() as scene:
+    with BulletScene() as scene:
         scene.load(protocol, hand, files)
         scene.set_hand_state(q)
         scene.drive(np.concatenate([scene.root_values(q), target]))

@@ -7,7 +7,9 @@
 
 Modules, in the order a grasp meets them:
 - protocols: the versioned presets (``gendexgrasp``, ``dro``, gmpp's own ``strict``) and user protocol files, validated;
-- scene: generated hand and object URDFs (cached by content hash) and the pybullet scene;
+- scene_urdf: generated hand and object URDFs (cached by content hash);
+- root_pose: the root pose convention (q's t and r6, the movable root's XYZ Euler angles);
+- bullet_scene: the pybullet scene (`BulletScene`), one DIRECT client holding one grasp test;
 - controller: closing targets (GenDexGrasp's one Adam step along the hand normals, DRO-Grasp's outer/inner);
 - runner: one grasp's test, and many over worker processes;
 - metrics: success rates, diversity, start-pose penetration;
@@ -56,20 +58,20 @@ from gmpp_data.simulation.runner import (
     run_grasps,
     simulate_grasp,
 )
-from gmpp_data.simulation.scene import (
+from gmpp_data.simulation.bullet_scene import BulletScene
+from gmpp_data.simulation.root_pose import euler_xyz, root_pose
+from gmpp_data.simulation.scene_urdf import (
     ROOT_JOINTS,
     HandFiles,
     ObjectFiles,
-    Scene,
     build_hand_urdf,
     build_object_urdf,
-    euler_xyz,
-    root_pose,
 )
 
 __all__ = [
     "PRESETS",
     "ROOT_JOINTS",
+    "BulletScene",
     "ClosingPlan",
     "GraspJob",
     "HandFiles",
@@ -77,7 +79,6 @@ __all__ = [
     "ObjectInterior",
     "Protocol",
     "RunSettings",
-    "Scene",
     "Trajectory",
     "build_hand_urdf",
     "build_object_urdf",

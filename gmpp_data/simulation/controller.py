@@ -28,7 +28,7 @@ hold
 Mimic joints (hands/coupling.py) are not in q: both controllers act on the independent joints. gendexgrasp's
 gradient of an independent joint is the chain rule over the joints it drives, sum_f multiplier_f dL/dq_f;
 dro's automatic rule sums multiplier_f x area_f x (u_f . toward_f) over them (a parallel gripper's mirrored
-jaws then add up instead of cancelling). The scene makes the mimic joints follow (scene.py).
+jaws then add up instead of cancelling). The scene makes the mimic joints follow (bullet_scene.py).
 """
 
 from __future__ import annotations

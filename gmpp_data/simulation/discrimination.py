@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation
 from gmpp_data.errors import GmppError
 from gmpp_data.geometry.rotation import rot6d_from_matrix
 from gmpp_data.simulation.metrics import ObjectInterior, hand_surface_points
-from gmpp_data.simulation.scene import root_pose
+from gmpp_data.simulation.root_pose import root_pose
 
 PERTURBATIONS: dict[str, tuple[float, float, float]] = {
     "joints": (0.05, 0.1, 0.2),  # rad, every joint

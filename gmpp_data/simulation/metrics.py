@@ -27,7 +27,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from gmpp_data.simulation.scene import euler_xyz, root_pose
+from gmpp_data.simulation.root_pose import euler_xyz, root_pose
 
 SURFACE_SPACING = 0.001  # m between the samples the depth is measured to
 MAX_SURFACE_SAMPLES = 60000

@@ -2,7 +2,7 @@
 (`run_grasps`).
 
 One grasp, in order:
-  1. fresh world (`Scene.load`): hand, object at the origin, frictions, damping;
+  1. fresh world (`BulletScene.load`): hand, object at the origin, frictions, damping;
   2. penetration of the hand at q, before anything moves (recorded);
   3. closing plan (controller.py); the joints start at `plan.start` (clamped into their limits), the root at
      q's pose, and every drive holds its target (root: q's pose; joints: `plan.target`) from here on;
@@ -32,13 +32,8 @@ from gmpp_data.parallel import pmap
 from gmpp_data.simulation.controller import closing_plan
 from gmpp_data.simulation.metrics import ObjectInterior, penetration_depth
 from gmpp_data.simulation.protocols import Protocol
-from gmpp_data.simulation.scene import (
-    HandFiles,
-    ObjectFiles,
-    Scene,
-    build_hand_urdf,
-    build_object_urdf,
-)
+from gmpp_data.simulation.bullet_scene import BulletScene
+from gmpp_data.simulation.scene_urdf import HandFiles, ObjectFiles, build_hand_urdf, build_object_urdf
 
 
 @dataclass(frozen=True)
@@ -89,7 +84,7 @@ def _json(value):
     return [float(v) if np.isfinite(v) else None for v in array.tolist()]
 
 
-def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=None, hand_files: HandFiles | None = None,
+def simulate_grasp(scene: BulletScene, protocol: Protocol, q: np.ndarray | None, hand=None, hand_files: HandFiles | None = None,
                    object_asset=None, object_files: ObjectFiles | None = None, interior: ObjectInterior | None = None,
                    rng: np.random.Generator | None = None, record_every: int = 0, fix_object: bool = False,
                    stop_on_failure: bool = False) -> dict:
@@ -98,7 +93,7 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
 
     Parameters
     ----------
-    scene : a `Scene` (its world is reset)
+    scene : a `BulletScene` (its world is reset)
     q : (9 + DoF,) grasp pose in the object frame; ignored without a hand
     hand, hand_files : the hand and its generated URDF; None tests the object alone (a free body)
     object_asset, object_files : the object and its generated URDF
@@ -242,7 +237,7 @@ class _Worker:
 
     def __init__(self, settings: RunSettings):
         self.settings = settings
-        self.scene = Scene()
+        self.scene = BulletScene()
         self.hands, self.objects = {}, {}
 
     def hand(self, name: str):

@@ -165,7 +165,7 @@ def random_pose_condition(hand, objects: Sequence[str], assets: Path | None, con
     from gmpp_data.objects import load_object
     from gmpp_data.simulation import load_protocol
     from gmpp_data.simulation.metrics import ObjectInterior
-    from gmpp_data.simulation.scene import build_object_urdf
+    from gmpp_data.simulation.scene_urdf import build_object_urdf
 
     object_settings = load_protocol(config.protocols[0]).object
     interiors = {}
