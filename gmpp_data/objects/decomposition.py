@@ -22,6 +22,7 @@ import trimesh
 
 from gmpp_data.errors import AssetError, GmppError
 from gmpp_data.geometry.inertia import principal_axes
+from gmpp_data.geometry.obj_file import obj_bytes
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
 from gmpp_data.paths import atomic_write, cache_dir, read_npz
 
@@ -257,7 +258,4 @@ def _num(value: float) -> str:
 
 
 def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
-    """Minimal Wavefront OBJ text (vertices, 1-based faces), exact float round trip, deterministic."""
-    vertices = "\n".join(f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(mesh.vertices, dtype=float).tolist())
-    faces = "\n".join(f"f {a} {b} {c}" for a, b, c in (np.asarray(mesh.faces, dtype=np.int64) + 1).tolist())
-    return f"# gmpp object mesh: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces\n{vertices}\n{faces}\n".encode()
+    return obj_bytes(mesh, f"gmpp object mesh: {len(mesh.vertices)} vertices, {len(mesh.faces)} faces")

@@ -39,6 +39,7 @@ from lxml import etree
 
 from gmpp_data.errors import AssetError
 from gmpp_data.geometry.inertia import principal_axes
+from gmpp_data.geometry.obj_file import obj_bytes
 from gmpp_data.objects import ObjectAsset, mesh_statistics, write_decomposed_urdf
 from gmpp_data.paths import atomic_write, cache_dir, safe_name, sha256_file
 from gmpp_data.simulation.collision import convex_pieces, link_pieces
@@ -55,13 +56,7 @@ _DUMMY_MASS = 0.01  # kg of each virtual root link (pybullet needs mass on every
 _DUMMY_INERTIA = 1e-5
 
 
-# ------------------------------------------------------------------------------------------ convex pieces
-
-
-def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:
-    vertices = "\n".join(f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(mesh.vertices, dtype=float).tolist())
-    faces = "\n".join(f"f {a} {b} {c}" for a, b, c in (np.asarray(mesh.faces, dtype=np.int64) + 1).tolist())
-    return f"# gmpp convex piece\n{vertices}\n{faces}\n".encode()
+# ------------------------------------------------------------------------------------------ cache key
 
 
 def _key(payload: dict) -> str:
@@ -138,7 +133,7 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None, worke
                 link.remove(element)
             for i, piece in enumerate(pieces):
                 filename = f"{safe_name(name)}_{i:03d}.obj"
-                atomic_write(folder / filename, _obj_bytes(piece), skip_unchanged=True)
+                atomic_write(folder / filename, obj_bytes(piece, "gmpp convex piece"), skip_unchanged=True)
                 _append_collision(link, filename, f"{name}_piece_{i:03d}")
         elif settings.collision == "none":
             for element in declared:
