@@ -25,7 +25,7 @@ from gmpp_data.procedural import (
     sample_gripper_spec,
     write_gripper,
 )
-from gmpp_data.procedural.grippers import FINGER_CURL, THUMB_CURL
+from gmpp_data.procedural.sampling import FINGER_CURL, THUMB_CURL
 
 SEEDS = range(30)
 CASES = [*PROCEDURAL_GRIPPERS, *(f"proc_seed{s}" for s in SEEDS)]

@@ -21,6 +21,7 @@ import yourdfpy
 from lxml import etree
 
 from gmpp_data.errors import URDFError
+from gmpp_data.urdf_text import float_text
 
 MAX_URDF_BYTES = 16 * 1024 * 1024
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
@@ -178,4 +179,4 @@ def _write_mimics(element, robot: yourdfpy.Robot) -> None:
         if mimic is not None:
             multiplier = 1.0 if mimic.multiplier is None else float(mimic.multiplier)
             offset = 0.0 if mimic.offset is None else float(mimic.offset)
-            etree.SubElement(joint, "mimic", joint=mimic.joint, multiplier=repr(multiplier), offset=repr(offset))
+            etree.SubElement(joint, "mimic", joint=mimic.joint, multiplier=float_text(multiplier), offset=float_text(offset))

@@ -14,7 +14,6 @@ import json
 import math
 import re
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import coacd
 import numpy as np
@@ -25,6 +24,7 @@ from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.geometry.obj_file import obj_bytes
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
 from gmpp_data.paths import atomic_write, cache_dir, read_npz
+from gmpp_data.urdf_text import element, float_text, inertial_lines, start_tag
 
 CACHE_FORMAT = 1
 DEFAULT_DENSITY = 500.0
@@ -221,40 +221,32 @@ def write_decomposed_urdf(
     for filename, piece in zip(collisions, pieces):
         atomic_write(out_dir / filename, lambda h, p=piece: h.write(_obj_bytes(p)))
 
-    f = _num
     source = "mesh" if solid is mesh else "convex hull"
+    at_origin = element("origin", xyz="0 0 0", rpy="0 0 0")
     lines = [
         '<?xml version="1.0"?>',
         f"<!-- gmpp: visual = original mesh; collision = {len(pieces)} convex piece(s); "
-        f"inertial from the {source}, mass {f(total)} kg -->",
-        f"<robot name={quoteattr(name)}>",
-        '  <link name="object">',
-        "    <inertial>",  # principal axes: pybullet reads only the diagonal of <inertia>
-        f'      <origin xyz="{f(com[0])} {f(com[1])} {f(com[2])}" rpy="{f(rpy[0])} {f(rpy[1])} {f(rpy[2])}"/>',
-        f'      <mass value="{f(total)}"/>',
-        f'      <inertia ixx="{f(moments[0])}" ixy="0" ixz="0" iyy="{f(moments[1])}" iyz="0" izz="{f(moments[2])}"/>',
-        "    </inertial>",
+        f"inertial from the {source}, mass {float_text(total)} kg -->",
+        start_tag("robot", name=name),
+        f"  {start_tag('link', name='object')}",
+        # principal axes: pybullet reads only the diagonal of <inertia>
+        *inertial_lines(total, com, rpy, (moments[0], "0", "0", moments[1], "0", moments[2])),
         "    <visual>",
-        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-        f"      <geometry><mesh filename={quoteattr(visual)} scale=\"1 1 1\"/></geometry>",
+        f"      {at_origin}",
+        f"      <geometry>{element('mesh', filename=visual, scale='1 1 1')}</geometry>",
         "    </visual>",
     ]
     for i, filename in enumerate(collisions):
         lines += [
-            f'    <collision name="piece_{i:03d}">',
-            '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-            f"      <geometry><mesh filename={quoteattr(filename)} scale=\"1 1 1\"/></geometry>",
+            f"    {start_tag('collision', name=f'piece_{i:03d}')}",
+            f"      {at_origin}",
+            f"      <geometry>{element('mesh', filename=filename, scale='1 1 1')}</geometry>",
             "    </collision>",
         ]
     lines += ["  </link>", "</robot>", ""]
     urdf = out_dir / f"{stem}.urdf"
     atomic_write(urdf, lambda h: h.write("\n".join(lines).encode()))
     return urdf
-
-
-def _num(value: float) -> str:
-    """Shortest round-trip text of a float."""
-    return repr(float(value))
 
 
 def _obj_bytes(mesh: trimesh.Trimesh) -> bytes:

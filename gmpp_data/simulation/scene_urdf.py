@@ -44,6 +44,7 @@ from gmpp_data.objects import ObjectAsset, mesh_statistics, write_decomposed_urd
 from gmpp_data.paths import atomic_write, cache_dir, safe_name, sha256_file
 from gmpp_data.simulation.collision import convex_pieces, link_pieces
 from gmpp_data.simulation.protocols import HandSettings, ObjectSettings
+from gmpp_data.urdf_text import float_text
 
 SCENE_FORMAT = 4
 """Bump when the generated files change for the same inputs (it is part of every cache key). 4: hand links'
@@ -183,13 +184,8 @@ def _inertial(pieces: list[trimesh.Trimesh], density: float, min_mass: float):
     return float(mass), com, rpy, np.maximum(moments, 0.4 * mass * 0.005**2)
 
 
-def _num(value) -> str:
-    """Shortest round-trip text of a float."""
-    return repr(float(value))
-
-
 def _inertial_element(mass, com, rpy, diagonal):
-    f = _num
+    f = float_text
     inertial = etree.Element("inertial")
     etree.SubElement(inertial, "origin", xyz=" ".join(map(f, com)), rpy=" ".join(map(f, rpy)))
     etree.SubElement(inertial, "mass", value=f(mass))
@@ -200,7 +196,7 @@ def _inertial_element(mass, com, rpy, diagonal):
 
 def _prepend_movable_root(tree, hand_root: str) -> None:
     """gmpp_world (fixed base) -> x -> y -> z -> X -> Y -> Z -> hand root; dummy links carry a little mass."""
-    f = repr
+    f = float_text
     names = [WORLD_LINK] + [f"{joint}_link" for joint in ROOT_JOINTS[:-1]]
     position = 0
     for name in names:
