@@ -30,7 +30,9 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from report import interleaved, median, spread, write_report  # noqa: E402
 
-from gmpp_data.dataset.build import ChunkTask, PreprocessConfig, _compute_chunk, _init_worker, _worker_hand, hand_data, object_data, preprocess  # noqa: E402
+from gmpp_data.dataset.build import PreprocessConfig, preprocess  # noqa: E402
+from gmpp_data.dataset.chunks import ChunkTask, _compute_chunk, _init_worker, worker_hand  # noqa: E402
+from gmpp_data.dataset.features import hand_data, object_data  # noqa: E402
 from gmpp_data.hands import load_hand  # noqa: E402
 from gmpp_data.hands.poses import poses_near_surface  # noqa: E402
 from gmpp_data.multidex import write_multidex  # noqa: E402
@@ -60,7 +62,7 @@ def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
     config = PreprocessConfig()
     data = hand_data(hand, config)
     objects = [object_data(o, assets, config) for o in OBJECTS]
-    _init_worker({hand.name: _worker_hand(data)}, [(o.points, o.normals) for o in objects], config)
+    _init_worker({hand.name: worker_hand(data)}, [(o.points, o.normals) for o in objects], config)
     q, names = grasps_of(hand, assets, count)
     index = np.array([OBJECTS.index(n) for n in names])
     from gmpp_data.contacts import keypoint_contacts

@@ -12,7 +12,7 @@ import importlib
 from gmpp_data.dataset.schema import SCHEMA_VERSION
 
 _LAZY = {
-    "PreprocessConfig": "build", "preprocess": "build",
+    "PreprocessConfig": "config", "preprocess": "build",
     "dataset_info": "inspect", "open_dataset": "inspect", "validate_dataset": "inspect",
     "GraspDataset": "torch_dataset", "collate_grasps": "torch_dataset",
 }

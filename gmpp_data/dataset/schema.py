@@ -1,6 +1,6 @@
 """Schema v1 of the gmpp HDF5 dataset: every group and dataset, with dtype, shape and meaning, in one table.
 
-The writer (build.py), the validator (inspect.py), the torch Dataset and docs/data-format.md all read this
+The writer (writer.py), the validator (inspect.py), the torch Dataset and docs/data-format.md all read this
 table, so they cannot disagree. Shapes use symbols: S_O object points, S_G gripper points, k kNN neighbours,
 N keypoints, P patch size, S_M morphology nodes, F node features, D hand DoF, Q = 9 + D, G grasps of a hand,
 L links, V / T mesh vertices / triangles. `{object}` and `{hand}` stand for names.

@@ -144,7 +144,7 @@ class AssetInputs:
         self._preprocess = PreprocessConfig(**{k: v for k, v in preprocess.items() if k in names})
 
     def hand(self, name: str) -> dict:
-        from gmpp_data.dataset.build import hand_data
+        from gmpp_data.dataset.features import hand_data
         from gmpp_data.hands import load_hand
 
         arrays = hand_data(load_hand(name, self.assets), self._preprocess).arrays
@@ -154,7 +154,7 @@ class AssetInputs:
         return name  # a name or a URDF path, as given
 
     def object(self, name: str) -> dict:
-        from gmpp_data.dataset.build import object_data
+        from gmpp_data.dataset.features import object_data
 
         data = object_data(name, self.assets, self._preprocess)
         return {"points": data.points, "normals": data.normals, "knn": data.knn}
