@@ -15,9 +15,6 @@ import os
 from pathlib import Path
 from typing import Callable, Iterable
 
-import h5py
-import numpy as np
-import torch
 
 import gmpp_data
 from gmpp_data.dataset.chunks import ChunkTask, run_chunks, worker_hand
@@ -29,6 +26,7 @@ from gmpp_data.dataset.writer import open_partial, write_static, write_strings
 from gmpp_data.outputs import prepare_output
 from gmpp_data.parallel import worker_initializer
 from gmpp_data.paths import sha256_file
+from gmpp_data.versions import package_version
 
 
 def preprocess(
@@ -146,5 +144,5 @@ def _provenance(files: list[Path], grasps: list[HandGrasps], objects: list[Objec
         "objects": {o.name: {"source": o.source, "sha256": o.sha256} for o in objects},
         "records_read": report["records_read"],
         "skipped_unknown_objects": report["skipped_unknown_objects"],
-        "torch": torch.__version__, "numpy": np.__version__, "h5py": h5py.__version__,
+        **{name: package_version(name) for name in ("torch", "numpy", "h5py")},
     }

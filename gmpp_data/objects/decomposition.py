@@ -8,7 +8,6 @@ hit never runs coacd; a corrupt cache file is recomputed and replaced. Files are
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import inspect
 import json
 import math
@@ -24,6 +23,7 @@ from gmpp_data.geometry.inertia import principal_axes
 from gmpp_data.geometry.obj_file import obj_bytes
 from gmpp_data.objects.loading import ObjectAsset, as_mesh, mesh_sha256
 from gmpp_data.paths import atomic_write, cache_dir, read_npz
+from gmpp_data.versions import package_version
 from gmpp_data.urdf_text import element, float_text, inertial_lines, start_tag
 
 CACHE_FORMAT = 1
@@ -95,7 +95,7 @@ def decomposition_cache_path(
     parameter stay valid."""
     key = {
         "format": CACHE_FORMAT,
-        "coacd": importlib.metadata.version("coacd"),
+        "coacd": package_version("coacd"),
         "mesh_sha256": mesh_sha256(mesh),
         "threshold": float(threshold),
         "max_convex_hull": int(max_convex_hull),

@@ -28,6 +28,7 @@ import numpy as np
 import trimesh
 
 from gmpp_data.errors import AssetError
+from gmpp_data.paths import sha256_file
 from gmpp_data.objects.primitives import PRIMITIVE_OBJECTS, primitive_mesh
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -73,11 +74,7 @@ class ObjectAsset:
         """Hex sha256 of the source file's bytes, or of the canonical vertex/face bytes without a source file."""
         if self.source is None:
             return mesh_sha256(self.mesh)
-        digest = hashlib.sha256()
-        with open(self.source, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-        return digest.hexdigest()
+        return sha256_file(self.source)
 
 
 def mesh_sha256(mesh: trimesh.Trimesh) -> str:

@@ -45,11 +45,11 @@ from gmpp_data.simulation.protocols import (
     parse_override,
 )
 from gmpp_data.simulation.results import (
-    package_versions,
     trajectory_path,
     write_results,
     write_trajectories,
 )
+from gmpp_data.versions import package_versions
 from gmpp_data.simulation.runner import (
     GraspJob,
     RunSettings,

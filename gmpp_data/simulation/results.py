@@ -14,13 +14,12 @@ looks complete.
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import json
-import platform
 from pathlib import Path
 
 import numpy as np
 
+from gmpp_data.versions import package_versions
 from gmpp_data.paths import atomic_path, atomic_write, sha256_file
 from gmpp_data.simulation.metrics import diversity, success_rates
 
@@ -28,24 +27,6 @@ RESULTS_FORMAT = "gmpp-simulation-results"
 RESULTS_VERSION = 1
 TRAJECTORY_FORMAT = "gmpp-simulation-trajectories"
 TRAJECTORY_VERSION = 1
-PACKAGES = ("gmpp", "pybullet", "numpy", "coacd", "trimesh", "scipy", "torch")
-
-
-def package_versions() -> dict[str, str | None]:
-    """Installed versions of the packages that shape the numbers, plus Python's, and the instruction set torch's
-    kernels use here (AVX2, AVX512, ...): another one rounds differently (docs/reliability.md)."""
-    import torch
-
-    versions = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            versions[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            versions[name] = None
-    versions["torch_cpu_capability"] = torch.backends.cpu.get_cpu_capability()
-    return versions
-
-
 def hand_inputs(hand, files) -> dict:
     """Provenance of one hand: its source URDF, normalised text, meshes and generated simulation URDF."""
     from gmpp_data.hands.catalog import hand_record

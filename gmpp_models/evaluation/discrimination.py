@@ -217,7 +217,7 @@ def discrimination_report(sources: dict[str, Path], assets: Path | None, config:
                           on_grasp: Callable[[], None] | None = None) -> dict:
     """The discrimination table (module docstring) for each hand of `sources` (hand -> grasp file or parts folder)."""
     from gmpp_data.simulation import load_protocol
-    from gmpp_data.simulation.results import package_versions
+    from gmpp_data.versions import package_versions
 
     if not sources:
         raise GmppError("no hands: give at least one hand and its grasps")
