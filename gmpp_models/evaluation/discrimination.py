@@ -165,7 +165,7 @@ def random_pose_condition(hand, objects: Sequence[str], assets: Path | None, con
     from gmpp_data.objects import load_object
     from gmpp_data.simulation import load_protocol
     from gmpp_data.simulation.metrics import ObjectInterior
-    from gmpp_data.simulation.scene import build_object_urdf
+    from gmpp_data.simulation.scene_urdf import build_object_urdf
 
     object_settings = load_protocol(config.protocols[0]).object
     interiors = {}
@@ -217,7 +217,7 @@ def discrimination_report(sources: dict[str, Path], assets: Path | None, config:
                           on_grasp: Callable[[], None] | None = None) -> dict:
     """The discrimination table (module docstring) for each hand of `sources` (hand -> grasp file or parts folder)."""
     from gmpp_data.simulation import load_protocol
-    from gmpp_data.simulation.results import package_versions
+    from gmpp_data.versions import package_versions
 
     if not sources:
         raise GmppError("no hands: give at least one hand and its grasps")
