@@ -16,48 +16,33 @@ def _join(values) -> str:
     return ", ".join(str(v) for v in values) if values else "none"
 
 
-def decisions(config: dict, model_type: str, data: dict | None, training: dict | None, encoder_init: dict | None) -> list[tuple[str, str]]:
-    """(decision, what this model does) for A1-A22."""
-    pp = model_type == "geomatchpp"
+NO_MORPHOLOGY = "n/a (GeoMatch has no morphology branch)"
+# decision rows, in card order; the family's config writes the rows that depend on its parts (card_decisions)
+DECISION_ROWS = ("A1 token axis", "A2 projections", "A3 keypoint 0", "A4 morphology GCN", "A5 hidden layers", "A6 gripper sampling",
+                 "A7 rest pose", "A8 contact logits", "A9 padding", "A10-A13 morphology data", "A14 diversity", "A15 encoder source",
+                 "A16 what is frozen", "A17 model selection", "A18 point-cloud-only", "A19 joint features", "A20 training details",
+                 "A21 data count", "A22 keypoint 0")
+
+
+def decisions(config, data: dict | None, training: dict | None, encoder_init: dict | None) -> list[tuple[str, str]]:
+    """(decision, what this model does) for A1-A22; `config` is the model configuration."""
     prep = (data or {}).get("preprocess", {})
-    morph = pp and config.get("use_morphology", True)
-    n_ = "n/a (GeoMatch has no morphology branch)"
-    axis = config.get("attention_axis", "points")
-    rows = [
-        ("A1 token axis", (f"{'(a) tokens = points / nodes, width ' + str(config['embed_dim']) if axis == 'points' else '(b) tokens = the ' + str(config['embed_dim']) + ' channels, widths S_O=' + str(config.get('object_points')) + ' and S_M=' + str(config.get('max_nodes'))}; "
-                           f"{config.get('num_blocks')} encoder + decoder block, {config.get('num_heads')} heads, ff {config.get('ff_dim')}, no dropout, pre-LN + final LN, separate T_O/T_{'M' if morph else 'G'}") if pp else "n/a (GeoMatch has no transformer)"),
-        ("A2 projections", f"bias-free Linear {config['embed_dim']}->{config['proj_dim']} for object, gripper{' and morphology' if morph else ''}; AR input {config['proj_dim'] * (3 if morph else 2)} + 3n; contact logits on the {config['embed_dim']}-d embeddings"),
-        ("A3 keypoint 0", "no AR head for keypoint 0: c_0 is a rank of keypoint 0's contact-map column (0/20/50/100 for 4 grasps)"),
-        ("A4 morphology GCN", f"GraphConv F->{config['gcn_hidden']}, {config['gcn_layers']} x {config['gcn_hidden']}->{config['gcn_hidden']}, Linear ->{config['embed_dim']}, F = {config.get('feature_set')} features" if morph else n_),
-        ("A5 hidden layers", f"{config['gcn_layers']} graph convolutions after the input one; AR MLPs {config['ar_layers']} x {config['ar_hidden']} after the input layer"),
-        ("A6 gripper sampling", f"{prep.get('gripper_points', '?')} points, '{prep.get('gripper_sampling', '?')}' sampling" if prep else "set by the dataset (untrained model)"),
-        ("A7 rest pose", f"'{prep.get('rest_pose', '?')}'" + (" (mid-range: paper)" if prep.get("rest_pose") == "mid" else " (quarter: GeoMatch code parity)" if prep.get("rest_pose") == "quarter" else "") if prep else "set by the dataset (untrained model)"),
-        ("A8 contact logits", f"{'F̂_O' if pp else 'F_O'} · F_G[kp], {'cosine' if config['cosine'] else 'raw dot product'}, temperature {config['temperature']}; L2-normalised GCN outputs{' (F_O, F_G, F_M)' if morph else ''}; mean embedding norm logged per epoch"),
-        ("A9 padding", (f"padded F_M rows zeroed after the GCN and after T_M; key-padding masks {'on' if config.get('mask_padding') else 'off (paper as written)'}") if morph else n_),
-        ("A10-A13 morphology data", "from the dataset (gmpp_data.morphology): root offset zero (A10 a), meshless links centre = link origin and size 0 (A11), OBB of the posed visual meshes (A12); the model row-normalises joint edges + I with a zero-degree guard (A13)" if morph else n_),
-        ("A14 diversity", "evaluation, not part of the model"),
-        ("A15 encoder source", _encoder_source(encoder_init, config, pp)),
-        ("A16 what is frozen", {"frozen": "object and gripper GCNs frozen; morphology GCN, transformers, projections and AR heads trained",
-                                "finetune": "object and gripper GCNs initialised from GeoMatch and fine-tuned",
-                                "scratch": "every module trained from scratch"}[config["encoders"]] if pp else "n/a (GeoMatch trains everything)"),
-        ("A17 model selection", "the last epoch is the reported model" + (f"; validation carved from the training part ({(data or {}).get('validation', {}).get('by', '?')}, fraction {(data or {}).get('validation', {}).get('fraction', '?')})" if data else "")),
-        ("A18 point-cloud-only", ("yes: T_G(F_G, F_O) replaces T_M, T_O attends to the gripper points, AR input 128 + 3n" if not morph else "no (morphology used)") if pp else "n/a"),
-        ("A19 joint features", "axis URDF-local, limits [lower, upper], zero for fixed joints and the root, attributed to the child link (dataset)" if pp and config.get("feature_set") == "joints" else "not used by this model"),
-        ("A20 training details", _training_details(training, prep)),
-        ("A21 data count", f"{(data or {}).get('grasps', {}).get('train', '?')} training grasps, {(data or {}).get('grasps', {}).get('validation', '?')} validation grasps" if data else "untrained"),
-        ("A22 keypoint 0", "keypoint order comes from the hand configurations in the dataset; the paper's keypoint definitions are unknown"),
-    ]
-    return rows
-
-
-def _encoder_source(encoder_init: dict | None, config: dict, pp: bool) -> str:
-    if not pp:
-        return "this model can supply GeoMatch++'s encoders" + (" (gather bug on: not suitable, A15 wants it fixed)" if config.get("reference_gather_bug") else " (gather fixed)")
-    if config["encoders"] == "scratch":
-        return "none (scratch)"
-    if not encoder_init:
-        return "not initialised yet (train with --init-encoders CKPT)"
-    return f"{encoder_init.get('path')} ({encoder_init.get('variant')}, same preprocessing and split: checked)"
+    morph = config.has_morphology
+    shared = {
+        "A2 projections": f"bias-free Linear {config.embed_dim}->{config.proj_dim} for object, gripper{' and morphology' if morph else ''}; AR input {config.proj_dim * (3 if morph else 2)} + 3n; contact logits on the {config.embed_dim}-d embeddings",
+        "A3 keypoint 0": "no AR head for keypoint 0: c_0 is a rank of keypoint 0's contact-map column (0/20/50/100 for 4 grasps)",
+        "A5 hidden layers": f"{config.gcn_layers} graph convolutions after the input one; AR MLPs {config.ar_layers} x {config.ar_hidden} after the input layer",
+        "A6 gripper sampling": f"{prep.get('gripper_points', '?')} points, '{prep.get('gripper_sampling', '?')}' sampling" if prep else "set by the dataset (untrained model)",
+        "A7 rest pose": f"'{prep.get('rest_pose', '?')}'" + (" (mid-range: paper)" if prep.get("rest_pose") == "mid" else " (quarter: GeoMatch code parity)" if prep.get("rest_pose") == "quarter" else "") if prep else "set by the dataset (untrained model)",
+        "A8 contact logits": f"{config.contact_embedding} · F_G[kp], {'cosine' if config.cosine else 'raw dot product'}, temperature {config.temperature}; L2-normalised GCN outputs{' (F_O, F_G, F_M)' if morph else ''}; mean embedding norm logged per epoch",
+        "A14 diversity": "evaluation, not part of the model",
+        "A17 model selection": "the last epoch is the reported model" + (f"; validation carved from the training part ({(data or {}).get('validation', {}).get('by', '?')}, fraction {(data or {}).get('validation', {}).get('fraction', '?')})" if data else ""),
+        "A20 training details": _training_details(training, prep),
+        "A21 data count": f"{(data or {}).get('grasps', {}).get('train', '?')} training grasps, {(data or {}).get('grasps', {}).get('validation', '?')} validation grasps" if data else "untrained",
+        "A22 keypoint 0": "keypoint order comes from the hand configurations in the dataset; the paper's keypoint definitions are unknown",
+    }
+    rows = {**shared, **config.card_decisions(data, training, encoder_init)}
+    return [(name, rows.get(name, "n/a")) for name in DECISION_ROWS]
 
 
 def _training_details(training: dict | None, prep: dict) -> str:
@@ -69,23 +54,16 @@ def _training_details(training: dict | None, prep: dict) -> str:
             f"grad-value clip {training.get('grad_clip_value')}; kNN k = {prep.get('knn', '?')} plus self, OR-symmetrised")
 
 
-def deviations(config: dict, model_type: str, training: dict | None) -> list[str]:
-    """How this model departs from the paper / the reference code."""
+def deviations(config, training: dict | None) -> list[str]:
+    """How this model departs from the paper / the reference code; `config` is the model configuration."""
     out = ["kNN propagation is sparse (CSR over the batch), numerically equal to the reference's dense D^-1(A+I) (unit-tested)"]
-    if model_type == "geomatchpp":
-        out.append("attention uses torch's fused scaled_dot_product_attention; LayerNorm is torch's (DCP divides by the unbiased std + eps: a 0.1 % scale difference the gain absorbs)")
-        if config.get("mask_padding") and config.get("use_morphology", True):
-            out.append("key-padding masks on padded morphology nodes (A9; the paper does not mask)")
-        if config.get("attention_axis") == "channels":
-            out.append("attention_axis='channels' (A1b reading): outputs depend on point order and on the number of padded nodes")
-    if config.get("reference_gather_bug"):
-        out.append("reference_gather_bug: AR heads conditioned on gripper node n, not keypoint n (reference parity)")
-    if config.get("mask_inactive"):
+    out += config.card_deviations(training)
+    if config.mask_inactive:
         out.append("inactive keypoints (> 4 cm) left out of both losses (the reference keeps them as all-negative columns)")
-    if config.get("input_scale", 1.0) != 1.0:
-        out.append(f"xyz inputs multiplied by input_scale {config['input_scale']} (the reference feeds metres)")
-    if config.get("temperature", 1.0) != 1.0:
-        out.append(f"contact logits divided by temperature {config['temperature']}")
+    if config.input_scale != 1.0:
+        out.append(f"xyz inputs multiplied by input_scale {config.input_scale} (the reference feeds metres)")
+    if config.temperature != 1.0:
+        out.append(f"contact logits divided by temperature {config.temperature}")
     if training:
         out.append("validation on a seeded carve of the training part, never on the split's test objects or held-out hands (the reference validated on its test objects)")
         if training.get("augment"):
@@ -136,8 +114,8 @@ def model_card(model, meta: dict) -> str:
     else:
         lines.append("None recorded.")
     lines += ["", "## Decisions A1-A22 as implemented", "", "| decision | this model |", "|---|---|"]
-    lines += [f"| {name} | {text} |" for name, text in decisions(config, meta["type"], data, training, meta.get("encoder_init"))]
-    lines += ["", "## Deviations from the paper and the reference code", ""] + [f"- {d}" for d in deviations(config, meta["type"], training)]
+    lines += [f"| {name} | {text} |" for name, text in decisions(model.config, data, training, meta.get("encoder_init"))]
+    lines += ["", "## Deviations from the paper and the reference code", ""] + [f"- {d}" for d in deviations(model.config, training)]
     lines += ["", "## Inputs", "", "| batch entry | shape |", "|---|---|"]
     lines += [f"| {k} | {tuple(v)} |" for k, v in model.config.input_features().items()]
     lines += ["", "## Configuration", "", "```json", json.dumps(config, indent=2), "```", ""]

@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
-from gmpp_data.errors import ConfigError
+from gmpp_data.errors import ConfigError, GmppError
 
 
 @dataclass
@@ -52,6 +52,8 @@ class GraspModelConfig:
     """
 
     model_type: ClassVar[str] = ""
+    # the symbol of the object embedding the contact logits read (model cards)
+    contact_embedding: ClassVar[str] = "F_O"
 
     # inputs
     num_keypoints: int = 6
@@ -138,6 +140,27 @@ class GraspModelConfig:
     def data_overrides(self, object_points: int, num_keypoints: int) -> dict[str, Any]:
         """Fields a dataset decides (applied by the trainer before building the model)."""
         return {"num_keypoints": num_keypoints}
+
+    # ------------------------------------------------------------------ what the trainer and the card ask
+    @property
+    def has_morphology(self) -> bool:
+        """Whether the model reads the hand's morphology graph."""
+        return False
+
+    def settle_encoders(self, variant: str, init_encoders: str | None, freeze_encoders: bool | None) -> GraspModelConfig:
+        """This config with its encoder mode settled by the trainer's --init-encoders / --freeze-encoders
+        (a family without pretrained encoders refuses both)."""
+        if init_encoders or freeze_encoders is not None:
+            raise GmppError(f"--init-encoders / --freeze-encoders apply to GeoMatch++ models, not '{variant}'")
+        return self
+
+    def card_decisions(self, data: dict | None, training: dict | None, encoder_init: dict | None) -> dict[str, str]:
+        """The model card's family-specific decision rows (gmpp_models.card), by row name."""
+        return {}
+
+    def card_deviations(self, training: dict | None) -> list[str]:
+        """The model card's family-specific deviations from the paper and the reference code."""
+        return []
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:

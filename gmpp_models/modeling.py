@@ -78,6 +78,9 @@ class GraspModel(nn.Module):
     """Base class of the contact models. Subclasses set `config_class` and implement `encode`."""
 
     config_class: ClassVar[type]
+    # submodules that --init-encoders loads from a checkpoint of the `encoder_source` family (load_encoders)
+    pretrained_encoders: ClassVar[tuple[str, ...]] = ()
+    encoder_source: ClassVar[str | None] = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

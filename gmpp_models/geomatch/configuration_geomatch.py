@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gmpp_models.card import NO_MORPHOLOGY
 from gmpp_models.configuration import GraspModelConfig
 from gmpp_models.registry import register_family, register_variant
 
@@ -27,6 +28,19 @@ class GeoMatchConfig(GraspModelConfig):
         super().validate()
         if not isinstance(self.reference_gather_bug, bool):
             self._fail(f"reference_gather_bug must be true or false, got {self.reference_gather_bug!r}")
+
+    def card_decisions(self, data: dict | None, training: dict | None, encoder_init: dict | None) -> dict[str, str]:
+        return {
+            "A1 token axis": "n/a (GeoMatch has no transformer)",
+            **dict.fromkeys(("A4 morphology GCN", "A9 padding", "A10-A13 morphology data"), NO_MORPHOLOGY),
+            "A15 encoder source": "this model can supply GeoMatch++'s encoders" + (" (gather bug on: not suitable, A15 wants it fixed)" if self.reference_gather_bug else " (gather fixed)"),
+            "A16 what is frozen": "n/a (GeoMatch trains everything)",
+            "A18 point-cloud-only": "n/a",
+            "A19 joint features": "not used by this model",
+        }
+
+    def card_deviations(self, training: dict | None) -> list[str]:
+        return ["reference_gather_bug: AR heads conditioned on gripper node n, not keypoint n (reference parity)"] if self.reference_gather_bug else []
 
 
 register_family(GeoMatchConfig, "gmpp_models.geomatch.modeling_geomatch:GeoMatch")

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from gmpp_data.errors import GmppError
 from gmpp_data.morphology import FEATURE_SETS, S_M
+from gmpp_models.card import NO_MORPHOLOGY
 from gmpp_models.configuration import GraspModelConfig
 from gmpp_models.registry import register_family, register_variant
 
@@ -38,6 +40,7 @@ class GeoMatchPPConfig(GraspModelConfig):
     """
 
     model_type = "geomatchpp"
+    contact_embedding = "F̂_O"
 
     cosine: bool = False
     feature_set: str = "full"
@@ -91,6 +94,64 @@ class GeoMatchPPConfig(GraspModelConfig):
             if self.mask_padding:
                 self._fail("attention_axis='channels' has no node tokens to mask (padded nodes are feature dimensions there); set mask_padding=False")
 
+    # ------------------------------------------------------------------ what the trainer and the card ask
+    @property
+    def has_morphology(self) -> bool:
+        return self.use_morphology
+
+    def settle_encoders(self, variant: str, init_encoders: str | None, freeze_encoders: bool | None) -> GeoMatchPPConfig:
+        """`encoders` after --freeze-encoders / --finetune-encoders, refused without --init-encoders where the
+        encoders are loaded (frozen, finetune) and with it where they are not (scratch)."""
+        mode = self.encoders
+        if freeze_encoders is not None:
+            mode = "frozen" if freeze_encoders else "finetune"
+        if mode == "scratch" and init_encoders:
+            raise GmppError(f"'{variant}' trains its encoders from scratch: drop --init-encoders, or add --freeze-encoders / --finetune-encoders")
+        if mode != "scratch" and not init_encoders:
+            raise GmppError(f"'{variant}' {'freezes' if mode == 'frozen' else 'fine-tunes'} GeoMatch encoders (A16): pass --init-encoders CKPT "
+                            f"(a geomatch checkpoint trained on the same split and preprocessing), or train '{variant.replace('geomatchpp', 'geomatchpp_scratch', 1)}'")
+        return self.replace(encoders=mode)
+
+    def card_decisions(self, data: dict | None, training: dict | None, encoder_init: dict | None) -> dict[str, str]:
+        morph = self.use_morphology
+        if self.attention_axis == "points":
+            axis = f"(a) tokens = points / nodes, width {self.embed_dim}"
+        else:
+            axis = f"(b) tokens = the {self.embed_dim} channels, widths S_O={self.object_points} and S_M={self.max_nodes}"
+        if self.encoders == "scratch":
+            source = "none (scratch)"
+        elif not encoder_init:
+            source = "not initialised yet (train with --init-encoders CKPT)"
+        else:
+            source = f"{encoder_init.get('path')} ({encoder_init.get('variant')}, same preprocessing and split: checked)"
+        return {
+            "A1 token axis": (f"{axis}; {self.num_blocks} encoder + decoder block, {self.num_heads} heads, ff {self.ff_dim}, no dropout, "
+                              f"pre-LN + final LN, separate T_O/T_{'M' if morph else 'G'}"),
+            "A4 morphology GCN": (f"GraphConv F->{self.gcn_hidden}, {self.gcn_layers} x {self.gcn_hidden}->{self.gcn_hidden}, Linear ->{self.embed_dim}, "
+                                  f"F = {self.feature_set} features") if morph else NO_MORPHOLOGY,
+            "A9 padding": (f"padded F_M rows zeroed after the GCN and after T_M; key-padding masks {'on' if self.mask_padding else 'off (paper as written)'}"
+                           if morph else NO_MORPHOLOGY),
+            "A10-A13 morphology data": ("from the dataset (gmpp_data.morphology): root offset zero (A10 a), meshless links centre = link origin and size 0 (A11), "
+                                        "OBB of the posed visual meshes (A12); the model row-normalises joint edges + I with a zero-degree guard (A13)"
+                                        if morph else NO_MORPHOLOGY),
+            "A15 encoder source": source,
+            "A16 what is frozen": {"frozen": "object and gripper GCNs frozen; morphology GCN, transformers, projections and AR heads trained",
+                                   "finetune": "object and gripper GCNs initialised from GeoMatch and fine-tuned",
+                                   "scratch": "every module trained from scratch"}[self.encoders],
+            "A18 point-cloud-only": "yes: T_G(F_G, F_O) replaces T_M, T_O attends to the gripper points, AR input 128 + 3n" if not morph else "no (morphology used)",
+            "A19 joint features": ("axis URDF-local, limits [lower, upper], zero for fixed joints and the root, attributed to the child link (dataset)"
+                                   if self.feature_set == "joints" else "not used by this model"),
+        }
+
+    def card_deviations(self, training: dict | None) -> list[str]:
+        out = ["attention uses torch's fused scaled_dot_product_attention; LayerNorm is torch's (DCP divides by the unbiased std + eps: a 0.1 % scale difference the gain absorbs)"]
+        if self.mask_padding and self.use_morphology:
+            out.append("key-padding masks on padded morphology nodes (A9; the paper does not mask)")
+        if self.attention_axis == "channels":
+            out.append("attention_axis='channels' (A1b reading): outputs depend on point order and on the number of padded nodes")
+        return out
+
+    # ------------------------------------------------------------------ inputs
     def input_features(self) -> dict[str, tuple]:
         features = super().input_features()
         if self.use_morphology:

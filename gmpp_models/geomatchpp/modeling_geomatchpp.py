@@ -13,9 +13,6 @@ from gmpp_models.geomatchpp.configuration_geomatchpp import GeoMatchPPConfig
 from gmpp_models.layers import GCN, ARHeads, MorphologyGCN, Transformer, knn_graph
 from gmpp_models.modeling import Encoding, GraspModel, gather_rows
 
-ENCODER_MODULES = ("object_encoder", "gripper_encoder")
-
-
 class GeoMatchPP(GraspModel):
     """F_O, F_G (GeoMatch's GCNs, A15/A16) and F_M (morphology GCN), all unit length (A8);
     F̂_O = F_O + T_O(F_O, F_M), F̂_M = F_M + T_M(F_M, F_O) (separate weights; key-padding masks on padded nodes,
@@ -34,6 +31,8 @@ class GeoMatchPP(GraspModel):
     """
 
     config_class = GeoMatchPPConfig
+    pretrained_encoders = ("object_encoder", "gripper_encoder")
+    encoder_source = "geomatch"
 
     def __init__(self, config: GeoMatchPPConfig):
         super().__init__(config)
@@ -61,14 +60,14 @@ class GeoMatchPP(GraspModel):
             if hasattr(self, name):
                 getattr(self, name).recompute_projections = c.checkpoint_transformers
         if c.encoders == "frozen":
-            for name in ENCODER_MODULES:
+            for name in self.pretrained_encoders:
                 getattr(self, name).requires_grad_(False)
 
     # ------------------------------------------------------------------ encoders
     def load_encoders(self, state_dict: dict[str, torch.Tensor], source: str = "checkpoint") -> None:
         """Copy `object_encoder.*` and `gripper_encoder.*` from a GeoMatch state dict (A15/A16); shapes must
         match (a geomatch_small checkpoint fits geomatchpp_small, not geomatchpp)."""
-        for name in ENCODER_MODULES:
+        for name in self.pretrained_encoders:
             module = getattr(self, name)
             prefix = f"{name}."
             weights = {k[len(prefix):]: v for k, v in state_dict.items() if k.startswith(prefix)}

@@ -95,26 +95,14 @@ def _model_config(config: TrainConfig):
     base = model_config(config.model, **config.model_args)
     if config.mask_inactive is not None:
         base = base.replace(mask_inactive=config.mask_inactive)
-    if base.model_type != "geomatchpp":
-        if config.init_encoders or config.freeze_encoders is not None:
-            raise GmppError(f"--init-encoders / --freeze-encoders apply to GeoMatch++ models, not '{config.model}'")
-        return base
-    mode = base.encoders
-    if config.freeze_encoders is not None:
-        mode = "frozen" if config.freeze_encoders else "finetune"
-    if mode == "scratch" and config.init_encoders:
-        raise GmppError(f"'{config.model}' trains its encoders from scratch: drop --init-encoders, or add --freeze-encoders / --finetune-encoders")
-    if mode != "scratch" and not config.init_encoders:
-        raise GmppError(f"'{config.model}' {'freezes' if mode == 'frozen' else 'fine-tunes'} GeoMatch encoders (A16): pass --init-encoders CKPT "
-                        f"(a geomatch checkpoint trained on the same split and preprocessing), or train '{config.model.replace('geomatchpp', 'geomatchpp_scratch', 1)}'")
-    return base.replace(encoders=mode)
+    return base.settle_encoders(config.model, config.init_encoders, config.freeze_encoders)
 
 
 def _init_encoders(model, path: str, spec: dict) -> dict:
-    """Load F_O and F_G from a GeoMatch checkpoint after checking it saw the same data (A7, A15)."""
+    """Load the model's pretrained encoders (GeoMatch++: F_O and F_G from a GeoMatch) after checking the source saw the same data (A7, A15)."""
     source = from_pretrained(path)
-    if source.config.model_type != "geomatch":
-        raise GmppError(f"--init-encoders {path}: a {source.config.model_type} checkpoint; the encoders must come from a geomatch model")
+    if source.config.model_type != model.encoder_source:
+        raise GmppError(f"--init-encoders {path}: a {source.config.model_type} checkpoint; the encoders must come from a {model.encoder_source} model")
     if source.config.input_scale != model.config.input_scale:
         raise GmppError(f"--init-encoders {path}: trained with input_scale {source.config.input_scale}, this model uses {model.config.input_scale}")
     problems = compatibility_problems(source.data, spec)
