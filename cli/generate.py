@@ -136,7 +136,7 @@ def evaluate(
     methods, inputs = [], None
     for i, path in enumerate(models):
         source, inputs = load_source(path, data, assets)
-        methods.append(Method.from_model(source, labels[i] if labels else None, hands, object_names, checkpoint=path))
+        methods.append(Method.from_model(source.model, labels[i] if labels else None, hands, object_names, checkpoint=path))
     if baselines:
         _, inputs = load_source("random", data, assets)
         if not hands and not methods:

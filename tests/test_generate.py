@@ -288,7 +288,7 @@ def test_methods_of_one_label_merge_into_one_row():
     a = Method("GeoMatch", {"h1": model_a}, ["o1"])
     b = Method("GeoMatch", {"h2": model_b}, ["o1"])
     (row,) = merge_methods([a, b])
-    assert row.hands == ["h1", "h2"] and row.sources["h2"] is model_b
+    assert row.hands == ["h1", "h2"] and row.sources["h2"].model is model_b
     with pytest.raises(GmppError, match="two models"):
         merge_methods([a, a])
     with pytest.raises(GmppError, match="different objects"):

@@ -149,11 +149,11 @@ def random_contact_condition(hand_name: str, objects: Sequence[str], assets: Pat
     """`per_cell` grasps from random contacts through IK preset `preset`, spread over the objects."""
     from gmpp_data.dataset import PreprocessConfig
     from gmpp_models.generation import IKConfig
-    from gmpp_models.generation.generate import AssetInputs, GenerationConfig, generate_grasps
+    from gmpp_models.generation.generate import AssetInputs, GenerationConfig, Source, generate_grasps
 
     per_object = math.ceil(config.per_cell / len(objects))
     generation = GenerationConfig(ranks=tuple(range(per_object)), seed=config.seed, ik=IKConfig(preset=preset, seed=config.seed))
-    block = generate_grasps("random", hand_name, list(objects), AssetInputs(assets, asdict(PreprocessConfig())), generation, assets)
+    block = generate_grasps(Source("random"), hand_name, list(objects), AssetInputs(assets, asdict(PreprocessConfig())), generation, assets)
     chosen = pick_round_robin(block.objects, config.per_cell, _rng(config.seed, "random", hand_name, preset))
     return Condition(f"random contacts, IK {preset}", "random contacts", [block.q[i] for i in chosen],
                      [block.objects[i] for i in chosen], {"ik_preset": preset, "ik_rms_mm_median": float(np.median(block.rms[chosen]) * 1000)})

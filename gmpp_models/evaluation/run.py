@@ -27,20 +27,24 @@ import numpy as np
 from gmpp_data.errors import GmppError
 from gmpp_data.paths import safe_name
 from gmpp_models.evaluation.stats import wilson_interval
-from gmpp_models.generation.generate import GenerationConfig, generate_grasps, with_seed, write_generated
+from gmpp_models.generation.generate import GenerationConfig, Source, generate_grasps, with_seed, write_generated
 
 REPORT_FORMAT = "gmpp-eval"
 
 
 @dataclass
 class Method:
-    """One row of the table: per hand, the contact source that grasps with it (a trained model, or a baseline
-    name: "random", "dataset"), and the objects. The paper's rows join one model per held-out hand (`merge_methods`)."""
+    """One row of the table: per hand, the contact source that grasps with it (a Source: a trained model, or a
+    baseline "random", "dataset"; a model or a baseline name is taken as one), and the objects. The paper's rows
+    join one model per held-out hand (`merge_methods`)."""
 
     label: str
-    sources: dict[str, object]
+    sources: dict[str, Source]
     objects: list[str]
     checkpoints: dict[str, str | None] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.sources = {hand: Source.of(source) for hand, source in self.sources.items()}
 
     @property
     def hands(self) -> list[str]:
@@ -57,11 +61,13 @@ class Method:
         label = label or model.variant or type(model).__name__
         if not hands or not objects:
             raise GmppError(f"model {label}: records no held-out hands / test objects (an untrained model?); pass --hand and --objects")
-        return cls(label, {hand: model for hand in hands}, objects, {hand: checkpoint for hand in hands})
+        source = Source("model", model)
+        return cls(label, {hand: source for hand in hands}, objects, {hand: checkpoint for hand in hands})
 
     @classmethod
     def baseline(cls, name: str, hands: Sequence[str], objects: Sequence[str]) -> Method:
-        return cls(name, {hand: name for hand in hands}, list(objects))
+        source = Source(name)
+        return cls(name, {hand: source for hand in hands}, list(objects))
 
 
 def merge_methods(methods: Sequence[Method]) -> list[Method]:
@@ -135,7 +141,7 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
 
 
 def _settings_key(method: Method, protocols: list[str], protocol_shas: list[str], generation: GenerationConfig, seed: int, inputs) -> str:
-    sources = {hand: _source_identity(source) for hand, source in method.sources.items()}
+    sources = {hand: source.identity() for hand, source in method.sources.items()}
     text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocols, "protocol_sha256": protocol_shas,
                        "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config, "code": code_fingerprint()},
                       sort_keys=True, default=str)
@@ -156,13 +162,6 @@ def code_fingerprint() -> str:
     for path in files:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
-
-
-def _source_identity(source) -> object:
-    if isinstance(source, str):
-        return source
-    weights = hashlib.sha256(b"".join(p.detach().cpu().numpy().tobytes() for p in source.state_dict().values())).hexdigest()
-    return {"variant": source.variant, "weights": weights}
 
 
 def _run_one(method: Method, inputs, assets, protocols: list[str], specs: list, generation: GenerationConfig, seed: int, out: Path,
@@ -240,7 +239,7 @@ def _method_row(method: Method, per_seed: list[dict]) -> dict:
     }
     total = sum(hands[h]["succeeded"] for h in method.hands)
     mean["wilson95"] = list(wilson_interval(total, mean["grasps"]))
-    sources = {hand: source if isinstance(source, str) else source.variant for hand, source in method.sources.items()}
+    sources = {hand: source.variant for hand, source in method.sources.items()}
     return {"label": method.label, "checkpoints": method.checkpoints, "sources": sources,
             "hands": hands, "objects": method.objects, "mean": mean}
 

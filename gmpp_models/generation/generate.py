@@ -30,6 +30,57 @@ BASELINES = {
     "random": "random contacts: every keypoint on a uniformly random object point",
     "dataset": "the dataset's own grasps' contacts (GeoMatch labels) of the same hand and object: the ceiling of IK and simulator",
 }
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a hand's contacts come from: `kind` "model" (a trained GraspModel, `model`) or a baseline of
+    BASELINES ("random", "dataset")."""
+
+    kind: str
+    model: object | None = None
+
+    def __post_init__(self):
+        if self.kind == "model":
+            if self.model is None:
+                raise GmppError("a model contact source needs its model")
+        elif self.kind not in BASELINES:
+            raise GmppError(f"unknown contact source '{self.kind}' (a model, or one of {', '.join(BASELINES)})")
+        elif self.model is not None:
+            raise GmppError(f"the '{self.kind}' baseline takes no model")
+
+    @classmethod
+    def of(cls, value) -> Source:
+        """A Source as given, a baseline by name, or a model."""
+        if isinstance(value, Source):
+            return value
+        return cls(value) if isinstance(value, str) else cls("model", value)
+
+    @property
+    def is_model(self) -> bool:
+        return self.kind == "model"
+
+    @property
+    def variant(self) -> str | None:
+        """The model's registry variant (None if it has none), or the baseline's name: the report's `sources`."""
+        return self.model.variant if self.is_model else self.kind
+
+    @property
+    def label(self) -> str:
+        """The name generated grasps carry: the model's variant (else its class name), or the baseline's name."""
+        return (getattr(self.model, "variant", None) or type(self.model).__name__) if self.is_model else self.kind
+
+    def identity(self) -> object:
+        """What decides this source's contacts, for an evaluation's settings key: the baseline's name, or the
+        model's variant and a hash of its weights."""
+        if not self.is_model:
+            return self.kind
+        import hashlib
+
+        weights = hashlib.sha256(b"".join(p.detach().cpu().numpy().tobytes() for p in self.model.state_dict().values())).hexdigest()
+        return {"variant": self.model.variant, "weights": weights}
+
+
 STATIC_HAND_KEYS = ("points", "normals", "knn", "link_index", "keypoint_link", "keypoint_point_index", "node_features", "adjacency", "node_mask")
 STATIC_OBJECT_KEYS = ("points", "normals", "knn")
 
@@ -255,10 +306,10 @@ def _quantile_mm(values: np.ndarray, q: float) -> float | None:
     return round(float(np.quantile(values, q)) * 1000, 3) if len(values) else None
 
 
-def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs, config: GenerationConfig = GenerationConfig(),
+def generate_grasps(source: Source, hand_name: str, object_names: Sequence[str], inputs, config: GenerationConfig = GenerationConfig(),
                     assets: Path | None = None, on_object: Callable[[str], None] | None = None) -> GeneratedGrasps:
-    """Grasps of `hand_name` on each object: contacts from `source` (a GraspModel, or a baseline name of
-    BASELINES), then one IK batch per object.
+    """Grasps of `hand_name` on each object: contacts from `source` (a Source; a GraspModel or a baseline name
+    of BASELINES are taken as one), then one IK batch per object.
 
     inputs: DatasetInputs or AssetInputs (the model's clouds and graphs); assets: for the hand's and objects'
     meshes (IK's hand model and the "gmpp" preset's signed distance grid).
@@ -268,9 +319,7 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     from gmpp_data.objects import load_object
     from gmpp_data.objects.sdf import object_sdf
 
-    is_baseline = isinstance(source, str)
-    if is_baseline and source not in BASELINES:
-        raise GmppError(f"unknown contact source '{source}' (a model, or one of {', '.join(BASELINES)})")
+    source = Source.of(source)
     if not object_names:
         raise GmppError("no objects to generate grasps for")
     hand = load_hand(inputs.hand_reference(hand_name), assets)
@@ -286,12 +335,12 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
     for name in object_names:
         obj = inputs.object(name)
         started = time.perf_counter()
-        if source == "random":
+        if source.kind == "random":
             contacts = random_contacts(len(obj["points"]), num_keypoints, count, rng)
-        elif source == "dataset":
+        elif source.kind == "dataset":
             contacts = dataset_contacts(inputs, hand_name, name, count, rng)
         else:
-            contacts = model_contacts(source, obj, hand_arrays, config)
+            contacts = model_contacts(source.model, obj, hand_arrays, config)
         timing["contacts"] += time.perf_counter() - started
         if not len(contacts.index):
             continue
@@ -314,9 +363,9 @@ def generate_grasps(source, hand_name: str, object_names: Sequence[str], inputs,
         if on_object:
             on_object(name)
     if not rows["q"]:
-        raise GmppError(f"{source}: no grasps of {hand_name} on any of {', '.join(object_names)}")
+        raise GmppError(f"{source.label}: no grasps of {hand_name} on any of {', '.join(object_names)}")
     stacked = {k: np.concatenate(v) for k, v in rows.items() if k != "objects"}
-    label = source if is_baseline else (getattr(source, "variant", None) or type(source).__name__)
+    label = source.label
     return GeneratedGrasps(hand.name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
                            stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing, hand_record(hand))
 
@@ -374,22 +423,22 @@ def with_seed(config: GenerationConfig, seed: int) -> GenerationConfig:
     return replace(config, seed=seed, ik=replace(config.ik, seed=seed))
 
 
-def load_source(model: str, data: Path | None = None, assets: Path | None = None):
+def load_source(model: str, data: Path | None = None, assets: Path | None = None) -> tuple[Source, object]:
     """(source, inputs) for generation: `model` is a checkpoint (folder, run folder, zoo:NAME) or a baseline
     name (BASELINES); inputs come from `data` (checked against the model's preprocessing) or else from the assets
     with the model's own preprocessing settings (the baselines: gmpp's defaults)."""
     from gmpp_models.pretrained import check_dataset_compatible, from_pretrained
 
-    source = model if model in BASELINES else from_pretrained(model)
+    source = Source(model) if model in BASELINES else Source("model", from_pretrained(model))
     if data is not None:
-        if not isinstance(source, str):
-            check_dataset_compatible(source, data)
+        if source.is_model:
+            check_dataset_compatible(source.model, data)
         return source, DatasetInputs(data)
-    if isinstance(source, str):
+    if not source.is_model:
         from gmpp_data.dataset import PreprocessConfig
 
         return source, AssetInputs(assets, asdict(PreprocessConfig()))
-    preprocess = (source.data or {}).get("preprocess")
+    preprocess = (source.model.data or {}).get("preprocess")
     if not preprocess:
         raise GmppError(f"{model}: the checkpoint records no preprocessing settings (untrained?); pass --data FILE.h5")
     return source, AssetInputs(assets, preprocess)
