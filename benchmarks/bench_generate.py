@@ -37,7 +37,7 @@ from gmpp_data.hands import load_hand  # noqa: E402
 from gmpp_data.hands.poses import random_poses  # noqa: E402
 from gmpp_models import create_model  # noqa: E402
 from gmpp_models.generation import IKConfig, solve_ik  # noqa: E402
-from gmpp_models.generation.generate import AssetInputs, GenerationConfig, model_contacts  # noqa: E402
+from gmpp_models.generation import AssetInputs, GenerationConfig, model_contacts  # noqa: E402
 from gmpp_models.generation.ik import _initial_poses  # noqa: E402
 
 PAPER = {"object_points": 2048, "gripper_points": 1000, "knn": 8, "seed": 0}

@@ -29,7 +29,7 @@ CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest re
 
 def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int, candidates: int):
     from gmpp_models.generation import IKConfig
-    from gmpp_models.generation.generate import GenerationConfig
+    from gmpp_models.generation import GenerationConfig
 
     try:
         rank_list = tuple(int(r) for r in ranks.split(",") if r.strip())
@@ -64,7 +64,7 @@ def generate(
     overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
 ):
     """Predict contacts for a hand on objects, solve IK, write MultiDex-format grasps."""
-    from gmpp_models.generation.generate import generate_grasps, load_source, write_generated
+    from gmpp_models.generation import generate_grasps, load_source, write_generated
 
     names = split_names(objects)
     if not names:
@@ -72,7 +72,7 @@ def generate(
     if out.suffix != ".pt":
         raise GmppError(f"--out must be a .pt file, got {out}")
     from gmpp_data.outputs import check_output
-    from gmpp_models.generation.generate import sidecar_path
+    from gmpp_models.generation import sidecar_path
 
     claim_output(out, overwrite=overwrite)
     check_output(sidecar_path(out), overwrite=overwrite)
@@ -122,7 +122,7 @@ def evaluate(
 ):
     """Run the paper's evaluation (held-out hand x unseen objects x 4 grasps, simulated) and write its table."""
     from gmpp_models.evaluation import Method, evaluate as run_evaluation, write_tables
-    from gmpp_models.generation.generate import BASELINES, load_source
+    from gmpp_models.generation import BASELINES, load_source
 
     models, baselines, labels = model or [], baseline or [], label or []
     if not models and not baselines:

@@ -23,11 +23,11 @@ from gmpp_data.multidex import read_multidex
 from gmpp_models import create_model, from_pretrained
 from gmpp_models.evaluation import Method, evaluate, merge_methods, wilson_interval, write_tables
 from gmpp_models.experiments import list_recipes, load_recipe, training_plan
-from gmpp_models.generation import IKConfig
-from gmpp_models.generation.generate import (
+from gmpp_models.generation import (
     AssetInputs,
     DatasetInputs,
     GenerationConfig,
+    IKConfig,
     dataset_contacts,
     generate_grasps,
     model_contacts,

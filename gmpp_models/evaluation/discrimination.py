@@ -149,7 +149,7 @@ def random_contact_condition(hand_name: str, objects: Sequence[str], assets: Pat
     """`per_cell` grasps from random contacts through IK preset `preset`, spread over the objects."""
     from gmpp_data.dataset import PreprocessConfig
     from gmpp_models.generation import IKConfig
-    from gmpp_models.generation.generate import AssetInputs, GenerationConfig, Source, generate_grasps
+    from gmpp_models.generation import AssetInputs, GenerationConfig, Source, generate_grasps
 
     per_object = math.ceil(config.per_cell / len(objects))
     generation = GenerationConfig(ranks=tuple(range(per_object)), seed=config.seed, ik=IKConfig(preset=preset, seed=config.seed))

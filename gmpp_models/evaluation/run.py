@@ -27,7 +27,7 @@ import numpy as np
 from gmpp_data.errors import GmppError
 from gmpp_data.paths import safe_name
 from gmpp_models.evaluation.stats import wilson_interval
-from gmpp_models.generation.generate import GenerationConfig, Source, generate_grasps, with_seed, write_generated
+from gmpp_models.generation import GenerationConfig, Source, generate_grasps, with_seed, write_generated
 
 REPORT_FORMAT = "gmpp-eval"
 

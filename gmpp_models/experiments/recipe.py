@@ -66,7 +66,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     if not rows:
         raise GmppError(f"{path}: no rows")
     hands = raw["hands"] if raw["hands"] == "all" else tuple(raw["hands"])
-    from gmpp_models.generation.generate import BASELINES
+    from gmpp_models.generation import BASELINES
 
     unknown_baselines = [b for b in raw.get("baselines") or [] if b not in BASELINES]
     if unknown_baselines:

@@ -27,7 +27,7 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     so the weights do not depend on `workers`. `train_callbacks` makes the TrainCallbacks of one run."""
     from gmpp_models.evaluation import Method, evaluate, write_tables
     from gmpp_models.generation import IKConfig
-    from gmpp_models.generation.generate import DatasetInputs, GenerationConfig
+    from gmpp_models.generation import DatasetInputs, GenerationConfig
     from gmpp_models.pretrained import from_pretrained
     from gmpp_models.training import train, train_runs
     from gmpp_models.training.loop import resolve_device
