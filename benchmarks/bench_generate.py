@@ -36,11 +36,11 @@ from report import interleaved, median, spread, write_report  # noqa: E402
 from gmpp_data.hands import load_hand  # noqa: E402
 from gmpp_data.hands.poses import random_poses  # noqa: E402
 from gmpp_models import create_model  # noqa: E402
-from gmpp_models.generation import IKConfig, solve_ik  # noqa: E402
-from gmpp_models.generation import AssetInputs, GenerationConfig, model_contacts  # noqa: E402
+from gmpp_models.defaults import GRIPPER_POINTS, OBJECT_POINTS  # noqa: E402
+from gmpp_models.generation import AssetInputs, GenerationConfig, IKConfig, model_contacts, solve_ik  # noqa: E402
 from gmpp_models.generation.ik import _initial_poses  # noqa: E402
 
-PAPER = {"object_points": 2048, "gripper_points": 1000, "knn": 8, "seed": 0}
+PAPER = {"object_points": OBJECT_POINTS, "gripper_points": GRIPPER_POINTS, "knn": 8, "seed": 0}
 
 
 def scipy_ik(hand, targets: np.ndarray, start_q: np.ndarray) -> tuple[np.ndarray, float]:

@@ -50,10 +50,7 @@ def show(name: str = typer.Argument(..., help="Recipe name or YAML file."),
     console.print(Path(recipe.source).read_text(), markup=False, highlight=False)
     if data is not None:
         for item in training_plan(recipe, data, Path("runs") / recipe.name, scale):
-            c = item["config"]
-            init = f" --init-encoders {c.init_encoders}" if c.init_encoders else ""
-            extra = "".join(f" --{k.replace('_', '-')} {getattr(c, k)}" for k in ("epochs", "batch_size", "lr") if getattr(c, k) is not None)
-            console.print(f"gmpp train --data {data} --model {c.model} --split {c.split}{init}{extra} --out {c.out}", markup=False, highlight=False)
+            console.print(item["config"].command_line(), markup=False, highlight=False)
 
 
 def train_progress():

@@ -21,9 +21,11 @@ from rich.table import Table
 
 from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
+from gmpp_models.defaults import GEOMATCH_RANKS
 
 DEFAULT_EVAL_PROTOCOLS = ("gendexgrasp",)  # the paper's; strict beside it on request (it fails most dataset grasps yet: docs/simulation.md)
-RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
+DEFAULT_RANKS = ",".join(map(str, GEOMATCH_RANKS))
+RANKS_HELP = f"Keypoint-0 contact-map ranks, one grasp each (GeoMatch: {DEFAULT_RANKS})."
 CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
 
@@ -52,7 +54,7 @@ def generate(
     out: Path = typer.Option(..., "--out", help="MultiDex .pt to write; <stem>.generation.json gets contacts and IK residuals."),
     data: Optional[Path] = typer.Option(None, "--data", help="Take the clouds and graphs from this dataset (default: compute them with the model's preprocessing)."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    ranks: str = typer.Option(DEFAULT_RANKS, "--ranks", help=RANKS_HELP),
     candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp (penetration term, several starts) or geomatch (the paper's objective)."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
@@ -111,7 +113,7 @@ def evaluate(
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),
     objects: Optional[List[str]] = typer.Option(None, "--objects", help="Evaluate on these objects instead of each split's test objects."),
     seeds: int = typer.Option(1, "--seeds", min=1, help="Repeat the run with seeds 0..N-1 and report mean and spread."),
-    ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    ranks: str = typer.Option(DEFAULT_RANKS, "--ranks", help=RANKS_HELP),
     candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp or geomatch."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import shlex
 from pathlib import Path
 from typing import List, Optional
 
@@ -27,31 +26,6 @@ from rich.table import Table
 
 from cli.common import Progress, claim_output, console, error_console, handles_errors
 from gmpp_data.errors import GmppError
-
-
-def _command_line(config) -> str:
-    """The canonical `gmpp train` line of a configuration (options that differ from their defaults)."""
-    from gmpp_models.training import TrainConfig
-
-    defaults = TrainConfig(data=config.data)
-    flags = {"holdout_hand": "--holdout-hand", "split": "--split", "init_encoders": "--init-encoders", "epochs": "--epochs",
-             "batch_size": "--batch-size", "lr": "--lr", "seed": "--seed", "workers": "--workers", "val_fraction": "--val-fraction",
-             "val_by": "--val-by", "precision": "--precision", "device": "--device", "threads": "--threads", "keep_checkpoints": "--keep-checkpoints"}
-    words = ["gmpp", "train", "--data", config.data, "--model", config.model]
-    for name, flag in flags.items():
-        value = getattr(config, name)
-        if value != getattr(defaults, name):
-            words += [flag, str(value)]
-    switches = {"freeze_encoders": ("--freeze-encoders", "--finetune-encoders"), "augment": ("--augment", "--no-augment"),
-                "mask_inactive": ("--mask-inactive", "--keep-inactive"), "tensorboard": ("--tensorboard", "--no-tensorboard")}
-    for name, (on, off) in switches.items():
-        value = getattr(config, name)
-        if value != getattr(defaults, name):
-            words.append(on if value else off)
-    for name, value in config.model_args.items():
-        words += ["--model-arg", f"{name}={json.dumps(value)}"]
-    words += ["--out", config.out]
-    return " ".join(shlex.quote(w) for w in words)
 
 
 def _model_args(pairs: list[str]) -> dict:
@@ -104,7 +78,7 @@ def train(
         workers=workers, resume=resume, val_fraction=val_fraction, val_by=val_by, augment=augment, mask_inactive=mask_inactive,
         precision=precision, device=device, threads=threads, keep_checkpoints=keep_checkpoints, tensorboard=tensorboard,
     )
-    config.command = _command_line(config)
+    config.command = config.command_line()
     main_process = int(os.environ.get("RANK", "0")) == 0
     if main_process:  # one lock per run, taken by rank 0 (the run itself refuses a finished run without --resume)
         claim_output(out, resumable=True)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 
+from gmpp_models.defaults import GEOMATCH_RANKS
+
 
 def _join(values) -> str:
     values = list(values or [])
@@ -30,7 +32,7 @@ def decisions(config, data: dict | None, training: dict | None, encoder_init: di
     morph = config.has_morphology
     shared = {
         "A2 projections": f"bias-free Linear {config.embed_dim}->{config.proj_dim} for object, gripper{' and morphology' if morph else ''}; AR input {config.proj_dim * (3 if morph else 2)} + 3n; contact logits on the {config.embed_dim}-d embeddings",
-        "A3 keypoint 0": "no AR head for keypoint 0: c_0 is a rank of keypoint 0's contact-map column (0/20/50/100 for 4 grasps)",
+        "A3 keypoint 0": f"no AR head for keypoint 0: c_0 is a rank of keypoint 0's contact-map column ({'/'.join(map(str, GEOMATCH_RANKS))} for {len(GEOMATCH_RANKS)} grasps)",
         "A5 hidden layers": f"{config.gcn_layers} graph convolutions after the input one; AR MLPs {config.ar_layers} x {config.ar_hidden} after the input layer",
         "A6 gripper sampling": f"{prep.get('gripper_points', '?')} points, '{prep.get('gripper_sampling', '?')}' sampling" if prep else "set by the dataset (untrained model)",
         "A7 rest pose": f"'{prep.get('rest_pose', '?')}'" + (" (mid-range: paper)" if prep.get("rest_pose") == "mid" else " (quarter: GeoMatch code parity)" if prep.get("rest_pose") == "quarter" else "") if prep else "set by the dataset (untrained model)",
@@ -82,7 +84,7 @@ def model_card(model, meta: dict) -> str:
               f"{model.num_parameters():,} parameters, {model.num_parameters(trainable_only=True):,} trainable. "
               f"Written by gmpp {meta['gmpp_version']} for dataset schema v{meta['dataset_schema_version']}."), "",
              "```python", "from gmpp_models import from_pretrained", "model = from_pretrained(\"THIS_FOLDER\")",
-             "contacts = model.predict_contacts(batch, ranks=(0, 20, 50, 100))", "```", ""]
+             f"contacts = model.predict_contacts(batch, ranks={GEOMATCH_RANKS})", "```", ""]
     lines += ["## Data", ""]
     if data:
         prep = data.get("preprocess", {})

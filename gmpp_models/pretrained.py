@@ -34,6 +34,8 @@ from gmpp_data.errors import GmppError, first_line
 FORMAT_NAME = "gmpp-model"
 FORMAT_VERSION = 1
 CONFIG_FILE, WEIGHTS_FILE, CARD_FILE = "config.json", "model.safetensors", "README.md"
+# preprocessing settings that change what a model sees (the rest, e.g. chunk or compression, do not)
+PREPROCESS_IDENTITY = ("object_points", "gripper_points", "knn", "patch", "contact_threshold", "rest_pose", "gripper_sampling", "max_nodes", "seed")
 
 
 def gmpp_version() -> str:
@@ -166,12 +168,17 @@ def from_pretrained(path, map_location: str | torch.device = "cpu"):
     return model.eval()
 
 
+def preprocess_differences(trained: dict, current: dict) -> list[tuple[str, object, object]]:
+    """(setting, value trained with, current value) for each PREPROCESS_IDENTITY setting that differs between two
+    preprocessing configs."""
+    return [(key, trained.get(key), current.get(key)) for key in PREPROCESS_IDENTITY if trained.get(key) != current.get(key)]
+
+
 def check_dataset_compatible(model, path) -> None:
     """Refuse (one-line GmppError) a dataset whose preprocessing differs from what `model` was trained on:
-    rest pose, cloud sizes, sampling, kNN, contact labels or seed (gmpp_models.training.data.PREPROCESS_IDENTITY),
-    or the dataset schema. Untrained models accept any dataset. For generation and evaluation code."""
+    rest pose, cloud sizes, sampling, kNN, contact labels or seed (PREPROCESS_IDENTITY), or the dataset schema.
+    Untrained models accept any dataset. For generation and evaluation code."""
     from gmpp_data.dataset import dataset_info
-    from gmpp_models.training.data import PREPROCESS_IDENTITY
 
     trained_on = getattr(model, "data", None)
     if not trained_on:
@@ -179,8 +186,7 @@ def check_dataset_compatible(model, path) -> None:
     info = dataset_info(path)
     if info["schema_version"] != trained_on.get("schema_version"):
         raise GmppError(f"{path}: dataset schema v{info['schema_version']}, the model was trained on v{trained_on.get('schema_version')}")
-    old, new = trained_on.get("preprocess", {}), info["config"]
-    for key in PREPROCESS_IDENTITY:
-        if old.get(key) != new.get(key):
-            raise GmppError(f"{path}: preprocessing {key} is {new.get(key)!r}, the model was trained with {old.get(key)!r} (dataset '{trained_on.get('dataset')}')")
-
+    differences = preprocess_differences(trained_on.get("preprocess", {}), info["config"])
+    if differences:
+        key, old, new = differences[0]
+        raise GmppError(f"{path}: preprocessing {key} is {new!r}, the model was trained with {old!r} (dataset '{trained_on.get('dataset')}')")

@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from gmpp_models.defaults import GRIPPER_POINTS, OBJECT_POINTS
+
 
 def _cloud(rng: np.random.Generator, count: int, scale: float) -> np.ndarray:
     """Points on a noisy sphere of radius `scale` (m)."""
@@ -23,7 +25,7 @@ def _knn(points: np.ndarray, k: int) -> np.ndarray:
     return cKDTree(points).query(points, k + 1)[1][:, 1:]
 
 
-def synthetic_batch(batch_size: int = 2, object_points: int = 2048, gripper_points: int = 1000, knn: int = 8,
+def synthetic_batch(batch_size: int = 2, object_points: int = OBJECT_POINTS, gripper_points: int = GRIPPER_POINTS, knn: int = 8,
                     num_keypoints: int = 6, node_counts: Sequence[int] | None = None, feature_dim: int = 9,
                     max_nodes: int = 32, patch: int = 20, seed: int = 0) -> dict:
     """A batch like `collate_grasps` returns (the tensors models read, plus labels).

@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
+from gmpp_models.defaults import GEOMATCH_RANKS
 from gmpp_models.experiments.recipe import Recipe, training_plan
 
 
@@ -54,7 +55,7 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     all_hands = list(dict.fromkeys(h for m in methods for h in m.hands))
     methods += [Method.baseline(name, all_hands, test_objects) for name in recipe.baselines]
     ik = IKConfig(preset=settings.get("ik", "gmpp"))
-    generation = GenerationConfig(ranks=tuple(settings.get("ranks", (0, 20, 50, 100))), candidates=int(settings.get("candidates", 1)), ik=ik)
+    generation = GenerationConfig(ranks=tuple(settings.get("ranks", GEOMATCH_RANKS)), candidates=int(settings.get("candidates", 1)), ik=ik)
     if on_stage:
         on_stage("evaluate")
     protocols = settings.get("protocols", settings.get("protocol", ["gendexgrasp", "strict"]))

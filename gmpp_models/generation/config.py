@@ -6,9 +6,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, replace
 
 from gmpp_data.errors import GmppError
+from gmpp_models.defaults import GEOMATCH_RANKS
 from gmpp_models.generation.ik import IKConfig
-
-GEOMATCH_RANKS = (0, 20, 50, 100)
 
 
 @dataclass(frozen=True)

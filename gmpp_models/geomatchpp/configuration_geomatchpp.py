@@ -8,6 +8,7 @@ from gmpp_data.errors import GmppError
 from gmpp_data.morphology import FEATURE_SETS, S_M
 from gmpp_models.card import NO_MORPHOLOGY
 from gmpp_models.configuration import GraspModelConfig
+from gmpp_models.defaults import OBJECT_POINTS
 from gmpp_models.registry import register_family, register_variant
 
 ENCODER_MODES = ("frozen", "finetune", "scratch")
@@ -180,4 +181,4 @@ register_variant("geomatchpp_pointcloud", "geomatchpp", "GeoMatch++ without morp
 register_variant("geomatchpp_joints", "geomatchpp", "GeoMatch++ with joint features only: offset, axis, limits (ablation Q3)", feature_set="joints")
 register_variant("geomatchpp_links", "geomatchpp", "GeoMatch++ with link features only: origin, centre, size (ablation Q3)", feature_set="links")
 register_variant("geomatchpp_channels", "geomatchpp", "GeoMatch++ with channel tokens (A1b reading; S_O-wide T_O)",
-                 attention_axis="channels", object_points=2048, mask_padding=False)
+                 attention_axis="channels", object_points=OBJECT_POINTS, mask_padding=False)

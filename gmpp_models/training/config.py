@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
+import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -123,6 +125,28 @@ class TrainConfig:
         if self.holdout_hand is not None:
             return f"holdout_{self.holdout_hand}"
         return self.split or "objects"
+
+    def command_line(self) -> str:
+        """The canonical `gmpp train` line of this configuration (options that differ from their defaults)."""
+        defaults = TrainConfig(data=self.data)
+        flags = {"holdout_hand": "--holdout-hand", "split": "--split", "init_encoders": "--init-encoders", "epochs": "--epochs",
+                 "batch_size": "--batch-size", "lr": "--lr", "seed": "--seed", "workers": "--workers", "val_fraction": "--val-fraction",
+                 "val_by": "--val-by", "precision": "--precision", "device": "--device", "threads": "--threads", "keep_checkpoints": "--keep-checkpoints"}
+        words = ["gmpp", "train", "--data", self.data, "--model", self.model]
+        for name, flag in flags.items():
+            value = getattr(self, name)
+            if value != getattr(defaults, name):
+                words += [flag, str(value)]
+        switches = {"freeze_encoders": ("--freeze-encoders", "--finetune-encoders"), "augment": ("--augment", "--no-augment"),
+                    "mask_inactive": ("--mask-inactive", "--keep-inactive"), "tensorboard": ("--tensorboard", "--no-tensorboard")}
+        for name, (on, off) in switches.items():
+            value = getattr(self, name)
+            if value != getattr(defaults, name):
+                words.append(on if value else off)
+        for name, value in self.model_args.items():
+            words += ["--model-arg", f"{name}={json.dumps(value)}"]
+        words += ["--out", self.out]
+        return " ".join(shlex.quote(w) for w in words)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -20,9 +20,8 @@ from torch.utils.data import Dataset, Subset
 from gmpp_data.dataset import GraspDataset, dataset_info
 from gmpp_data.dataset.inspect import check_readable
 from gmpp_data.errors import GmppError
+from gmpp_models.pretrained import preprocess_differences
 
-# preprocessing settings that change what a model sees (the rest, e.g. chunk or compression, do not)
-PREPROCESS_IDENTITY = ("object_points", "gripper_points", "knn", "patch", "contact_threshold", "rest_pose", "gripper_sampling", "max_nodes", "seed")
 
 
 @dataclass
@@ -105,11 +104,8 @@ def compatibility_problems(trained_on: dict | None, current: dict) -> list[str]:
     preprocessing (rest pose, clouds, sampling, seed, ...) or split / held-out hands / objects."""
     if not trained_on:
         return ["it records no training data (an untrained model)"]
-    problems = []
-    old, new = trained_on.get("preprocess", {}), current.get("preprocess", {})
-    for key in PREPROCESS_IDENTITY:
-        if old.get(key) != new.get(key):
-            problems.append(f"preprocessing {key} {old.get(key)!r} != {new.get(key)!r}")
+    differences = preprocess_differences(trained_on.get("preprocess", {}), current.get("preprocess", {}))
+    problems = [f"preprocessing {key} {old!r} != {new!r}" for key, old, new in differences]
     for key in ("split", "held_out_hands", "train_hands", "train_objects", "test_objects", "schema_version"):
         if trained_on.get(key) != current.get(key):
             problems.append(f"{key} {trained_on.get(key)!r} != {current.get(key)!r}")
