@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar, Sequence
 
 import torch
@@ -25,6 +24,7 @@ from torch import nn
 
 from gmpp_data.contacts import PATCH_SIZE
 from gmpp_data.errors import GmppError
+from gmpp_models.pretrained import PretrainedMixin
 
 
 @dataclass
@@ -74,8 +74,9 @@ def gather_rows(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     return x.gather(1, index.long().unsqueeze(-1).expand(-1, -1, x.shape[-1]))
 
 
-class GraspModel(nn.Module):
-    """Base class of the contact models. Subclasses set `config_class` and implement `encode`."""
+class GraspModel(PretrainedMixin, nn.Module):
+    """Base class of the contact models. Subclasses set `config_class` and implement `encode`; checkpoint
+    methods (save_pretrained, from_pretrained) come from gmpp_models.pretrained."""
 
     config_class: ClassVar[type]
     # submodules that --init-encoders loads from a checkpoint of the `encoder_source` family (load_encoders)
@@ -224,22 +225,6 @@ class GraspModel(nn.Module):
         return ContactPrediction(index.view(shape), positions.view(*shape, 3), probability.view(shape), activity.view(shape),
                                  active.view(shape), torch.sigmoid(logits))
 
-    # ------------------------------------------------------------------ parameters and checkpoints
+    # ------------------------------------------------------------------ parameters
     def num_parameters(self, trainable_only: bool = False) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad or not trainable_only)
-
-    def save_pretrained(self, directory: Path, **metadata) -> Path:
-        """Write config.json + model.safetensors + README.md (see gmpp_models.pretrained.save_pretrained)."""
-        from gmpp_models.pretrained import save_pretrained
-
-        return save_pretrained(self, directory, **metadata)
-
-    @classmethod
-    def from_pretrained(cls, path, map_location: str | torch.device = "cpu") -> GraspModel:
-        """Load a checkpoint folder (or zoo name) written by save_pretrained; refuses another model type."""
-        from gmpp_models.pretrained import from_pretrained
-
-        model = from_pretrained(path, map_location=map_location)
-        if not isinstance(model, cls):
-            raise GmppError(f"{path}: holds a {type(model).__name__}, not a {cls.__name__}")
-        return model

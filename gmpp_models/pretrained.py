@@ -30,6 +30,9 @@ from safetensors.torch import load_file, save_file
 import gmpp_data
 from gmpp_data.dataset.schema import SCHEMA_VERSION
 from gmpp_data.errors import GmppError, first_line
+from gmpp_models.card import model_card
+from gmpp_models.registry import create_model, get_family
+from gmpp_models.zoo import zoo_weights
 
 FORMAT_NAME = "gmpp-model"
 FORMAT_VERSION = 1
@@ -61,8 +64,6 @@ def checkpoint_metadata(model, data: dict | None = None, training: dict | None =
 def save_pretrained(model, directory: Path, data: dict | None = None, training: dict | None = None,
                     metrics: dict | None = None, encoder_init: dict | None = None) -> Path:
     """Write the checkpoint folder atomically (a complete folder or none) and return its path."""
-    from gmpp_models.card import model_card
-
     directory = Path(directory)
     meta = checkpoint_metadata(model, data, training, metrics, encoder_init)
     directory.parent.mkdir(parents=True, exist_ok=True)
@@ -92,8 +93,6 @@ def resolve_checkpoint(path) -> Path:
     """A checkpoint folder from a path, a training run folder (its `model/`), or `zoo:NAME`."""
     text = str(path)
     if text.startswith("zoo:"):
-        from gmpp_models.zoo import zoo_weights
-
         return zoo_weights(text[4:])
     folder = Path(path)
     if folder.is_dir() and not (folder / CONFIG_FILE).is_file() and (folder / "model" / CONFIG_FILE).is_file():
@@ -103,8 +102,6 @@ def resolve_checkpoint(path) -> Path:
 
 def load_pretrained_config(path) -> tuple[object, dict]:
     """(model configuration, config.json content) of a checkpoint folder, validated; no weights are read."""
-    from gmpp_models.registry import get_family
-
     folder = resolve_checkpoint(path)
     file = folder / CONFIG_FILE
     if not file.is_file():
@@ -134,8 +131,6 @@ def load_pretrained_config(path) -> tuple[object, dict]:
 def from_pretrained(path, map_location: str | torch.device = "cpu"):
     """Rebuild a model from a checkpoint folder, a run folder or `zoo:NAME`; returns it in eval mode with
     `model.data`, `model.training_info`, `model.metrics`, `model.encoder_init` from config.json."""
-    from gmpp_models.registry import create_model
-
     folder = resolve_checkpoint(path)
     config, meta = load_pretrained_config(folder)
     weights_file = folder / WEIGHTS_FILE
@@ -190,3 +185,19 @@ def check_dataset_compatible(model, path) -> None:
     if differences:
         key, old, new = differences[0]
         raise GmppError(f"{path}: preprocessing {key} is {new!r}, the model was trained with {old!r} (dataset '{trained_on.get('dataset')}')")
+
+
+class PretrainedMixin:
+    """Checkpoint methods of a model class (GraspModel): `model.save_pretrained(folder)`, `Cls.from_pretrained(path)`."""
+
+    def save_pretrained(self, directory: Path, **metadata) -> Path:
+        """Write config.json + model.safetensors + README.md (see save_pretrained)."""
+        return save_pretrained(self, directory, **metadata)
+
+    @classmethod
+    def from_pretrained(cls, path, map_location: str | torch.device = "cpu"):
+        """Load a checkpoint folder (or zoo name) written by save_pretrained; refuses another model type."""
+        model = from_pretrained(path, map_location=map_location)
+        if not isinstance(model, cls):
+            raise GmppError(f"{path}: holds a {type(model).__name__}, not a {cls.__name__}")
+        return model
