@@ -36,11 +36,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from gmpp_models import create_model, synthetic_batch
+from gmpp_models import create_model
 from gmpp_models.losses import geomatch_loss
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
 from report import interleaved, median, spread, write_report  # noqa: E402
+from synthetic_data import synthetic_batch  # noqa: E402
 
 
 # ------------------------------------------------------------------------------ the reference, densely

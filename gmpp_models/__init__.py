@@ -20,7 +20,6 @@ _LAZY = {
     "GraspModel": "modeling", "Encoding": "modeling", "ContactPrediction": "modeling",
     "GraspModelConfig": "configuration",
     "list_zoo": "zoo", "get_zoo_entry": "zoo",
-    "synthetic_batch": "synthetic",
 }
 
 __all__ = [*_LAZY]

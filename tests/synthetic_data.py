@@ -1,5 +1,5 @@
-"""Synthetic batches with the dataset's keys and shapes (docs/data-format.md), for tests and benchmarks that
-should not need a dataset file: random clouds with scipy kNN graphs, random tree-shaped morphology graphs
+"""Synthetic batches with the dataset's keys and shapes (docs/data-format.md), for tests and benchmarks
+(benchmarks/bench_train.py puts tests/ on sys.path) that should not need a dataset file: random clouds with scipy kNN graphs, random tree-shaped morphology graphs
 padded to S_M, and GeoMatch labels (the patch of nearest object points around a random contact)."""
 
 from __future__ import annotations

@@ -11,9 +11,10 @@ import pytest
 import torch
 import torch.nn.functional as F
 from scipy.spatial import cKDTree
+from synthetic_data import synthetic_batch
 
 from gmpp_data.errors import ConfigError, GmppError
-from gmpp_models import create_model, from_pretrained, list_models, synthetic_batch
+from gmpp_models import create_model, from_pretrained, list_models
 from gmpp_models.layers import ARHead, Attention, GraphConv, Transformer, knn_graph, morphology_adjacency, propagate
 from gmpp_models.losses import dense_contact_labels, geomatch_loss
 

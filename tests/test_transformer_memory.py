@@ -6,8 +6,9 @@ from __future__ import annotations
 import pytest
 import torch
 import torch.nn.functional as F
+from synthetic_data import synthetic_batch
 
-from gmpp_models import create_model, synthetic_batch
+from gmpp_models import create_model
 from gmpp_models.layers import transformer
 from gmpp_models.layers.transformer import Transformer
 from gmpp_models.losses import geomatch_loss
