@@ -21,15 +21,17 @@ from rich.table import Table
 
 from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, handles_errors, print_json, split_names
 from gmpp_data.errors import GmppError
+from gmpp_models.defaults import GEOMATCH_RANKS
 
 DEFAULT_EVAL_PROTOCOLS = ("gendexgrasp",)  # the paper's; strict beside it on request (it fails most dataset grasps yet: docs/simulation.md)
-RANKS_HELP = "Keypoint-0 contact-map ranks, one grasp each (GeoMatch: 0,20,50,100)."
+DEFAULT_RANKS = ",".join(map(str, GEOMATCH_RANKS))
+RANKS_HELP = f"Keypoint-0 contact-map ranks, one grasp each (GeoMatch: {DEFAULT_RANKS})."
 CANDIDATES_HELP = "Contact sets per grasp; IK solves all and keeps the lowest residual plus penetration (models: keypoint 0 at ranks r..r+N-1; baselines: N draws). 1 = GeoMatch."
 
 
 def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int, sample: bool, temperature: float, seed: int, candidates: int):
     from gmpp_models.generation import IKConfig
-    from gmpp_models.generation.generate import GenerationConfig
+    from gmpp_models.generation import GenerationConfig
 
     try:
         rank_list = tuple(int(r) for r in ranks.split(",") if r.strip())
@@ -52,7 +54,7 @@ def generate(
     out: Path = typer.Option(..., "--out", help="MultiDex .pt to write; <stem>.generation.json gets contacts and IK residuals."),
     data: Optional[Path] = typer.Option(None, "--data", help="Take the clouds and graphs from this dataset (default: compute them with the model's preprocessing)."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    ranks: str = typer.Option(DEFAULT_RANKS, "--ranks", help=RANKS_HELP),
     candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp (penetration term, several starts) or geomatch (the paper's objective)."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
@@ -64,7 +66,7 @@ def generate(
     overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
 ):
     """Predict contacts for a hand on objects, solve IK, write MultiDex-format grasps."""
-    from gmpp_models.generation.generate import generate_grasps, load_source, write_generated
+    from gmpp_models.generation import generate_grasps, load_source, write_generated
 
     names = split_names(objects)
     if not names:
@@ -72,7 +74,7 @@ def generate(
     if out.suffix != ".pt":
         raise GmppError(f"--out must be a .pt file, got {out}")
     from gmpp_data.outputs import check_output
-    from gmpp_models.generation.generate import sidecar_path
+    from gmpp_models.generation import sidecar_path
 
     claim_output(out, overwrite=overwrite)
     check_output(sidecar_path(out), overwrite=overwrite)
@@ -111,7 +113,7 @@ def evaluate(
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),
     objects: Optional[List[str]] = typer.Option(None, "--objects", help="Evaluate on these objects instead of each split's test objects."),
     seeds: int = typer.Option(1, "--seeds", min=1, help="Repeat the run with seeds 0..N-1 and report mean and spread."),
-    ranks: str = typer.Option("0,20,50,100", "--ranks", help=RANKS_HELP),
+    ranks: str = typer.Option(DEFAULT_RANKS, "--ranks", help=RANKS_HELP),
     candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
     ik: str = typer.Option("gmpp", "--ik", help="IK preset: gmpp or geomatch."),
     iterations: int = typer.Option(40, "--ik-iterations", min=1, help="Levenberg-Marquardt steps."),
@@ -122,7 +124,7 @@ def evaluate(
 ):
     """Run the paper's evaluation (held-out hand x unseen objects x 4 grasps, simulated) and write its table."""
     from gmpp_models.evaluation import Method, evaluate as run_evaluation, write_tables
-    from gmpp_models.generation.generate import BASELINES, load_source
+    from gmpp_models.generation import BASELINES, load_source
 
     models, baselines, labels = model or [], baseline or [], label or []
     if not models and not baselines:
@@ -136,7 +138,7 @@ def evaluate(
     methods, inputs = [], None
     for i, path in enumerate(models):
         source, inputs = load_source(path, data, assets)
-        methods.append(Method.from_model(source, labels[i] if labels else None, hands, object_names, checkpoint=path))
+        methods.append(Method.from_model(source.model, labels[i] if labels else None, hands, object_names, checkpoint=path))
     if baselines:
         _, inputs = load_source("random", data, assets)
         if not hands and not methods:

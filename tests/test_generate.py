@@ -23,11 +23,11 @@ from gmpp_data.multidex import read_multidex
 from gmpp_models import create_model, from_pretrained
 from gmpp_models.evaluation import Method, evaluate, merge_methods, wilson_interval, write_tables
 from gmpp_models.experiments import list_recipes, load_recipe, training_plan
-from gmpp_models.generation import IKConfig
-from gmpp_models.generation.generate import (
+from gmpp_models.generation import (
     AssetInputs,
     DatasetInputs,
     GenerationConfig,
+    IKConfig,
     dataset_contacts,
     generate_grasps,
     model_contacts,
@@ -288,7 +288,7 @@ def test_methods_of_one_label_merge_into_one_row():
     a = Method("GeoMatch", {"h1": model_a}, ["o1"])
     b = Method("GeoMatch", {"h2": model_b}, ["o1"])
     (row,) = merge_methods([a, b])
-    assert row.hands == ["h1", "h2"] and row.sources["h2"] is model_b
+    assert row.hands == ["h1", "h2"] and row.sources["h2"].model is model_b
     with pytest.raises(GmppError, match="two models"):
         merge_methods([a, a])
     with pytest.raises(GmppError, match="different objects"):
