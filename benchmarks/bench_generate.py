@@ -6,7 +6,7 @@ this process:
   GeoMatch network (benchmarks/bench_train.py's DenseGeoMatch, the reference's layers) on the same 4 inputs, one
   teacher-forced forward pass: less work than its decoding, so the ratio is a lower bound.
 - IK: gmpp's batched Levenberg-Marquardt (presets "geomatch" and "gmpp", all grasps of an object in one batch)
-  against GeoMatch's IK as its code does it (geomatch.md §6: scipy least_squares TRF, 2-point finite
+  against GeoMatch's IK as its code does it (docs/decisions.md G6: scipy least_squares TRF, 2-point finite
   differences, 6 distance residuals over the full q with box bounds), from the same start, on targets made from
   known poses (an exact solution exists), with the residuals of both.
 

@@ -1,6 +1,6 @@
 """Training throughput (samples/s) and peak memory (RSS) of `geomatch` and `geomatchpp` at the paper
 configuration (S_O = 2048, S_G = 1000, k = 8, 512-d), against a faithful re-implementation of the
-reference's dense-adjacency GeoMatch (geomatch.md §3: sparse COO adjacencies turned dense, 2048 x 2048 per
+reference's dense-adjacency GeoMatch (docs/decisions.md G3: sparse COO adjacencies turned dense, 2048 x 2048 per
 sample, at every graph convolution), for the same forward + backward + Adam step.
 
     python benchmarks/bench_train.py                      # batches 4 32 64, every row, 3 rounds; writes docs/benchmarks/train.md

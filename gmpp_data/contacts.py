@@ -3,10 +3,10 @@
 All functions take a batch of B grasps, each with its own object cloud (grasps of one batch may be on different
 objects), and work in the object frame, metres:
 
-- GeoMatch labels (reference/geomatch.md §2.6): for each keypoint the `patch` (20) nearest object points, the
+- GeoMatch labels (docs/decisions.md G2.6): for each keypoint the `patch` (20) nearest object points, the
   nearest one (the "top contact", the teacher-forcing target), and whether the keypoint is active, i.e. within
   `threshold` (4 cm) of the object cloud;
-- GenDexGrasp's soft contact map (reference/gendexgrasp-eval.md §3): per object point i, over hand points j,
+- GenDexGrasp's soft contact map (docs/decisions.md E3): per object point i, over hand points j,
   D_i = sqrt(min_j d_ij exp(2 (1 - cos_ij))) with cos_ij = ((h_j - o_i) . n_i) / (d_ij + 1e-5), and
   C_i = 2 - 2 sigmoid(10 D_i), in (0, 1], 1 at contact;
 - penetration: GenDexGrasp's point test, a hand point is inside when its nearest object point o (normal n)

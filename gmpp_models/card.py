@@ -3,7 +3,7 @@
 A card says what the model is (type, variant, parameters, inputs), what it was trained on (dataset,
 preprocessing, split, hands held out, objects), how (the command, optimiser, losses, validation carve,
 encoder initialisation), how well (last-epoch metrics), and how each of the decisions A1-A22
-(shared/reference/geomatchpp-decisions.md) is implemented in *this* model, with the deviations.
+(docs/decisions.md) is implemented in *this* model, with the deviations.
 """
 
 from __future__ import annotations

@@ -25,13 +25,13 @@ class GraspModelConfig:
         num_keypoints: N, keypoints per hand (6 in the paper); heads predict keypoints 1..N-1.
         input_scale: object and gripper xyz (and the contacts the AR heads see) are multiplied by it. The
             reference feeds metres (1.0); hand-sized clouds are then small (|x| ~ 0.05) next to the layers'
-            biases, which makes the encoders slow to learn (geomatch.md §8.14). GeoMatch++ must use the scale
+            biases, which makes the encoders slow to learn (docs/decisions.md G8.14). GeoMatch++ must use the scale
             of the GeoMatch its encoders come from.
         gcn_hidden: width of the hidden graph convolutions (256).
         gcn_layers: hidden graph convolutions after the input one (3; A5 counts like GeoMatch's code).
         embed_dim: encoder output width n (512).
         cosine: contact logits as cosine similarities (GeoMatch) instead of raw dot products (GeoMatch++, A8).
-        temperature: contact logits are divided by it (1.0 = the reference; geomatch.md §8.2).
+        temperature: contact logits are divided by it (1.0 = the reference; docs/decisions.md G8.2).
         proj_dim: width of the bias-free projections feeding the AR heads (64, A2).
         ar_hidden: width of the AR MLPs (256).
         ar_layers: hidden layers of the AR MLPs after the input layer (3, A5).

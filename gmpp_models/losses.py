@@ -1,4 +1,4 @@
-"""GeoMatch's losses (geomatch.md §4) and the contact-ranking metrics used in training and tests.
+"""GeoMatch's losses (docs/decisions.md G4) and the contact-ranking metrics used in training and tests.
 
 Labels: gt[b, i, n] = (i in contact_index[b, n]) * contact_active[b, n] (the 20 object points nearest to
 keypoint n, when it is within 4 cm of the object).
@@ -9,7 +9,7 @@ keypoint n, when it is within 4 cm of the object).
     L       = 0.5 L_dist + 0.5 L_match
 
 With `mask_inactive`, columns of inactive keypoints are left out of both means (the reference keeps them
-as all-negative columns, geomatch.md §8.5).
+as all-negative columns, docs/decisions.md G8.5).
 
 Losses are returned as sums with their entry counts, so that the trainer can divide by the count over all
 processes: the DDP gradient is then exactly that of one process holding the whole global batch.

@@ -105,7 +105,7 @@ def test_fk_matches_pybullet_and_yourdfpy_builtin_hands(name, tmp_path):
 
 
 def test_joint_order_is_pytorch_kinematics_dfs(assets):
-    """The orders listed in the reference write-up (shared/reference/gendexgrasp-eval.md §1.3)."""
+    """The orders listed in the reference write-up (docs/decisions.md E1.3)."""
     ez = load_hand("ezgripper", assets)
     assert ez.joint_names == [
         "left_ezgripper_knuckle_palm_L1_1", "left_ezgripper_knuckle_L1_L2_1",

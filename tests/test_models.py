@@ -36,7 +36,7 @@ def build(name, object_points=64, **overrides):
 
 # ------------------------------------------------------------------------------ layers vs dense references
 def dense_reference(knn: np.ndarray) -> np.ndarray:
-    """GeoMatch's operator exactly as its utils/gnn_utils.py builds it (geomatch.md §2.3), densely, in float64:
+    """GeoMatch's operator exactly as its utils/gnn_utils.py builds it (docs/decisions.md G2.3), densely, in float64:
     self + k nearest set to 1, pygcn symmetrisation A + A^T o [A^T > A] - A o [A^T > A], + I, row-normalise."""
     count = len(knn)
     a = np.zeros((count, count))
@@ -213,7 +213,7 @@ def test_registered_model_forward_backward_save_load(name, tmp_path):
 
 
 def test_parameter_counts_match_the_reference_layout():
-    # geomatch.md §3.4 counts GeoMatch's parameters from its code: 1,890,309
+    # docs/decisions.md G3.4 counts GeoMatch's parameters from its code: 1,890,309
     assert create_model("geomatch").num_parameters() == 1_890_309
     pp = create_model("geomatchpp")
     # GeoMatch's GCNs (2 x 329,984) are frozen; 3 GCNs, 2 transformers, 3 projections, heads of input 192 + 3n

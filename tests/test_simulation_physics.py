@@ -1,4 +1,4 @@
-"""The protocols' physics against the reference numbers (shared/reference/gendexgrasp-eval.md §4, §7):
+"""The protocols' physics against the reference numbers (docs/decisions.md E4, E7):
 a free object, a pinned object, a constructed good grasp, a bad grasp, a penetrating pose. Full presets."""
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ from gmpp_data.simulation import PRESETS, load_protocol, parse_override
 
 
 def test_gendexgrasp_preset_is_the_isaacgym_test():
-    """shared/reference/gendexgrasp-eval.md §4.1, in seconds: 200 and 50 steps of 1/60 s."""
+    """docs/decisions.md E4.1, in seconds: 200 and 50 steps of 1/60 s."""
     protocol = load_protocol("gendexgrasp")
     assert (protocol.name, protocol.version) == ("gendexgrasp", 1)
     assert protocol.push.directions == ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -27,7 +27,7 @@ def test_gendexgrasp_preset_is_the_isaacgym_test():
 
 
 def test_dro_preset_is_the_isaacgym_validation():
-    """§4.2: dt 0.01 with 2 substeps, 100 steps per phase."""
+    """docs/decisions.md E4.2: dt 0.01 with 2 substeps, 100 steps per phase."""
     protocol = load_protocol("dro")
     assert protocol.push.directions == ("+x", "+y", "+z", "-x", "-y", "-z")
     assert protocol.steps(protocol.controller.duration) == 200 and protocol.steps(protocol.push.duration) == 200

@@ -1,7 +1,7 @@
 """Grasp generation: a contact model (or the random-contact baseline) picks one object point per keypoint, IK
 turns those contacts into hand poses, and the poses are written in MultiDex format.
 
-GeoMatch's recipe (geomatch.md §6): 4 grasps per (hand, object) pair from ranks 0/20/50/100 of keypoint 0's
+GeoMatch's recipe (docs/decisions.md G6): 4 grasps per (hand, object) pair from ranks 0/20/50/100 of keypoint 0's
 contact map, then autoregressive decoding of keypoints 1-5, then IK onto targets 5 mm out along the object
 normals. All grasps of one object are solved in one IK batch.
 

@@ -1,4 +1,4 @@
-"""GeoMatch's configuration (Attarian et al., CoRL 2023; geomatch.md §3-§5) and its registered variants."""
+"""GeoMatch's configuration (Attarian et al., CoRL 2023; docs/decisions.md G3-G5) and its registered variants."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ class GeoMatchConfig(GraspModelConfig):
 
     Args (beyond GraspModelConfig):
         reference_gather_bug: condition head n on gripper *node n* (a random surface point), as the reference
-            code does (geomatch.md §3.3), instead of the node of keypoint n. For parity runs only.
+            code does (docs/decisions.md G3.3), instead of the node of keypoint n. For parity runs only.
     """
 
     model_type = "geomatch"

@@ -1,4 +1,4 @@
-"""GeoMatch (geomatch.md §3): two kNN-graph GCNs, cosine contact logits, autoregressive contact heads."""
+"""GeoMatch (docs/decisions.md G3): two kNN-graph GCNs, cosine contact logits, autoregressive contact heads."""
 
 from __future__ import annotations
 

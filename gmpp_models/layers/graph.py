@@ -1,6 +1,6 @@
 """Graph convolutions: sparse ones over kNN point graphs and dense masked ones over padded morphology graphs.
 
-GeoMatch's point graph (geomatch.md §2.3): A = the point itself plus its k nearest neighbours, OR-symmetrised;
+GeoMatch's point graph (docs/decisions.md G2.3): A = the point itself plus its k nearest neighbours, OR-symmetrised;
 the identity is added once more and rows are normalised, giving the propagation operator
 
     Â = D^-1 (A + I),   self weight 2 / (deg + 1),   neighbour weight 1 / (deg + 1),

@@ -1,4 +1,4 @@
-"""GeoMatch's autoregressive contact heads (geomatch.md §3.3, decisions A3, A5).
+"""GeoMatch's autoregressive contact heads (docs/decisions.md G3.3, decisions A3, A5).
 
 Head n (keypoint n = 1 .. N-1) scores every object point p as keypoint n's contact, from
 [point features of p, conditioning vector of keypoint n, p - c_0, ..., p - c_{n-1}] where c_j are the

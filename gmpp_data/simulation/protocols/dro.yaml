@@ -1,6 +1,6 @@
 # DRO-Grasp's IsaacGym validation, ported to pybullet (gmpp_data/simulation; docs/simulation.md).
 # Sources: zhenyuwei2003/DRO-Grasp validate.py, validation/isaac_validator.py, utils/controller.py,
-# configs/validate.yaml (see shared/reference/gendexgrasp-eval.md sections 4.2 and 7). Bump `version` on any change.
+# configs/validate.yaml (docs/decisions.md E4, E7). Bump `version` on any change.
 name: dro
 version: 1
 description: >-

@@ -1,6 +1,6 @@
 # GenDexGrasp's IsaacGym force test, ported to pybullet (gmpp_data/simulation; docs/simulation.md).
 # Sources: tengyu-liu/GenDexGrasp run_grasp_test.py, envs/tasks/grasp_test_force_{shadowhand,barrett,ezgripper}.py,
-# grasp_test_force.yaml (see shared/reference/gendexgrasp-eval.md sections 4.1 and 7). Bump `version` on any change.
+# grasp_test_force.yaml (docs/decisions.md E4, E7). Bump `version` on any change.
 name: gendexgrasp
 version: 1
 description: >-
