@@ -2,7 +2,7 @@
 synthesis path of the previous release (per-point indexed link frames and every self-pair measured in the
 energy; every push window simulated) against today's defaults (one-hot frame products, only self-pairs within
 the margin measured; the filter stops a per-window test at its first failed window), in this process, with the
-same seeds and the same 400 annealing steps. Both paths compute the same energies (tests/test_synthesis.py); the gradients differ in float rounding,
+same seeds and the same 400 annealing steps. Both paths compute the same energies (tests/data/test_synthesis.py); the gradients differ in float rounding,
 so the two annealings drift apart and the kept counts differ a little: the ratio is of kept grasps per CPU-minute.
 
     GMPP_ASSETS=../shared/assets/gendexgrasp/data python benchmarks/bench_synthesize.py

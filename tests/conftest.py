@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-TESTS_DIR = Path(__file__).parent
+TESTS_DIR = Path(__file__).resolve().parent
+REPO_ROOT = TESTS_DIR.parent  # the tests mirror the packages in sub-folders; paths to the repository start here
 FIXTURES = TESTS_DIR / "fixtures"
 REAL_HANDS = ("ezgripper", "barrett", "robotiq_3finger", "allegro", "shadowhand")
 

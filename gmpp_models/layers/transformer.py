@@ -17,7 +17,7 @@ Memory (`recompute`, on by default): autograd would keep, besides what the block
 next to the LayerNorm's input and the attention output it is computed from. With `recompute` those saved tensors
 are stored as a recipe and recomputed in backward from what is kept anyway (a LayerNorm, a transpose copy: no
 matrix product), with the same operations on the same inputs, so outputs and gradients are bit for bit those
-without it (tests/test_transformer_memory.py); about 9 x 512 floats per point token less at the paper's configuration.
+without it (tests/models/test_transformer_memory.py); about 9 x 512 floats per point token less at the paper's configuration.
 `recompute_projections` (GeoMatch++'s `checkpoint_transformers`) also stores q, k, v and the feed-forward's
 hidden layer as recipes: their matrix products run again in backward, for another 5 x 512 + 1024 floats per
 token less.

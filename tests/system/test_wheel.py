@@ -13,8 +13,8 @@ import sysconfig
 from pathlib import Path
 
 import pytest
+from conftest import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 ZOO_MODEL = "gmpp_demo_holdout_proc_pinch2"
 
 
@@ -22,7 +22,7 @@ ZOO_MODEL = "gmpp_demo_holdout_proc_pinch2"
 def installed(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("wheel")
     source = folder / "source"  # a copy: setuptools builds in the source tree (build/, *.egg-info)
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "demo-out", ".pytest_cache"))
+    shutil.copytree(REPO_ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "demo-out", ".pytest_cache"))
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(folder)],
                            cwd=folder, capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stderr[-2000:]
@@ -53,7 +53,7 @@ def test_the_installed_copy_is_the_wheel(installed):
 def test_zoo_list_and_generate_from_the_wheel(installed, tmp_path):
     listed = _gmpp(installed, "zoo", "list")
     assert listed.returncode == 0, listed.stderr
-    shipped = sorted(p.name for p in (ROOT / "zoo").iterdir() if (p / "model.safetensors").is_file())
+    shipped = sorted(p.name for p in (REPO_ROOT / "zoo").iterdir() if (p / "model.safetensors").is_file())
     assert shipped and all(name in listed.stdout for name in shipped)
     assert listed.stdout.count("available") >= len(shipped)
     data = tmp_path / "data.h5"

@@ -14,19 +14,19 @@ from pathlib import Path
 from typing import Callable
 
 import pytest
+from conftest import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-EMBEDDED = ROOT / "gmpp_data" / "embedded_data" / "MultiDex"
+EMBEDDED = REPO_ROOT / "gmpp_data" / "embedded_data" / "MultiDex"
 pytestmark = pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")
 
 
 def _gmpp(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=REPO_ROOT, capture_output=True, text=True, timeout=600)
 
 
 def _kill_when(args, ready: Callable[[], bool], timeout: float = 300) -> None:
     """Start the command in its own process group, wait until `ready()`, then SIGKILL the group."""
-    process = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=ROOT, stdout=subprocess.DEVNULL,
+    process = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
                                stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + timeout
     while not ready():

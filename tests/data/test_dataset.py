@@ -16,7 +16,7 @@ from cli.main import app
 from gmpp_data.dataset import GraspDataset, PreprocessConfig, collate_grasps, dataset_info, open_dataset, preprocess, validate_dataset
 from gmpp_data.errors import GmppError
 from gmpp_data.hands import load_hand
-from conftest import damage_first_chunk
+from conftest import REPO_ROOT, damage_first_chunk
 from grasp_fixtures import write_fixture
 
 runner = CliRunner()
@@ -353,11 +353,10 @@ def test_augmentation_rotates_every_geometric_input_consistently(small_dataset):
 
 
 def test_docs_table_matches_the_schema():
-    from pathlib import Path
 
     from gmpp_data.dataset.schema import schema_markdown
 
-    text = (Path(__file__).parents[1] / "docs" / "data-format.md").read_text()
+    text = (REPO_ROOT / "docs" / "data-format.md").read_text()
     assert schema_markdown() in text, "docs/data-format.md is out of date: regenerate its Schema section"
 
 

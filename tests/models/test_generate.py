@@ -36,6 +36,7 @@ from gmpp_models.generation import (
     write_generated,
 )
 from gmpp_models.training import TrainConfig, train
+from conftest import REPO_ROOT
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 HANDS = ("proc_pinch2", "proc_tri3")
@@ -395,11 +396,10 @@ def test_recipe_rows_take_encoders_from_earlier_rows(small_data, tmp_path):
 def test_demo_zoo_metrics_are_the_committed_reports():
     """The zoo's demo metrics are copied from the evaluation report they name, not typed by hand."""
     import json
-    from pathlib import Path
 
     from gmpp_models.zoo import list_zoo
 
-    root = Path(__file__).resolve().parents[1]
+    root = REPO_ROOT
     for entry in (e for e in list_zoo() if e.name.startswith("gmpp_demo_holdout_")):
         hand = entry.data["held_out_hands"][0]
         report = json.loads((root / entry.metrics["report"]).read_text())

@@ -17,9 +17,9 @@ from typer.testing import CliRunner
 from cli.main import app
 from gmpp_data.outputs import lock_path, prepare_output
 from gmpp_data.procedural import PROCEDURAL_GRIPPERS
+from conftest import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-PINCH = ROOT / "gmpp_data" / "embedded_data" / "MultiDex" / "proc_pinch2" / "proc_pinch2.pt"
+PINCH = REPO_ROOT / "gmpp_data" / "embedded_data" / "MultiDex" / "proc_pinch2" / "proc_pinch2.pt"
 SMALL = ["--objects", "primitive+ball,primitive+puck", "--object-points", "256", "--gripper-points", "128"]
 SHORT_SIM = ["--set", "controller.duration=0.1", "--set", "push.duration=0.05"]
 runner = CliRunner()
@@ -143,7 +143,7 @@ def test_two_preprocess_runs_on_one_output(tmp_path):
     out = tmp_path / "race.h5"
     command = [sys.executable, "-m", "cli.main", "preprocess", "--multidex", str(PINCH), "--out", str(out),
                "--objects", "primitive+ball,primitive+puck,primitive+cone,primitive+ring", "--object-points", "512", "--gripper-points", "256"]
-    processes = [subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    processes = [subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     outcomes = [(p.wait(timeout=600), *p.communicate()) for p in processes]
     codes = sorted(code for code, _, _ in outcomes)
     assert codes == [0, 2], outcomes
@@ -153,7 +153,7 @@ def test_two_preprocess_runs_on_one_output(tmp_path):
     assert "another gmpp command" in lines[0] or "exists" in lines[0]
     with h5py.File(out, "r") as h5:
         assert bool(h5.attrs["complete"])
-    check = subprocess.run([sys.executable, "-m", "cli.main", "validate", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    check = subprocess.run([sys.executable, "-m", "cli.main", "validate", str(out)], cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
     assert check.returncode == 0, check.stdout + check.stderr
     assert not out.with_name(out.name + ".partial").exists() and not lock_path(out).exists()
 
@@ -268,7 +268,7 @@ def test_workers_end_when_their_parent_is_killed(pool, tmp_path):
 
     script = tmp_path / "workers.py"
     script.write_text(WORKERS_SCRIPT)
-    parent = subprocess.Popen([sys.executable, str(script), pool], cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    parent = subprocess.Popen([sys.executable, str(script), pool], cwd=REPO_ROOT, env={**os.environ, "PYTHONPATH": str(REPO_ROOT)})
     try:
         deadline = time.monotonic() + 120
         while len(workers := _worker_pids(parent.pid)) < 2 and time.monotonic() < deadline:

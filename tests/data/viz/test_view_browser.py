@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +20,8 @@ from gmpp_data.dataset import PreprocessConfig, preprocess
 from gmpp_data.hands import load_hand
 from gmpp_data.viz.browser import colourful_fraction, find_chromium, image_statistics, screenshot
 from gmpp_data.viz.output import free_port_pair
+from conftest import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 requires_chromium = pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed (Debian: apt-get install chromium; CI installs it)")
 VIEW = "import typer; from cli.view import view; typer.run(view)"
 SIZE = (1280, 800)
@@ -65,7 +64,7 @@ def test_web_viewer_shows_the_dataset_view(tmp_path):
     preprocess(folder, dataset, config=PreprocessConfig(object_points=512, gripper_points=300, chunk=4))
     port = free_port_pair()
     command = [sys.executable, "-c", VIEW, str(dataset), "--web", "--port", str(port)]
-    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         url, output = None, []
         deadline = time.monotonic() + 120

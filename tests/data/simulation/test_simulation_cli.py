@@ -19,8 +19,8 @@ from cli.simulate import simulate
 from gmpp_data.hands import load_hand
 from gmpp_data.multidex import write_multidex
 from gmpp_data.procedural import PROCEDURAL_GRIPPERS
+from conftest import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--set", "controller.duration=0.1", "--set", "push.duration=0.05"]  # logic tests: 8 + 6 x 2 steps of 1/240 s
 app = typer.Typer()
 app.command()(simulate)
@@ -153,7 +153,7 @@ def test_cli_in_a_subprocess_exits_2_with_one_line(tmp_path):
     bad = _write_bad(tmp_path, _pinch_q(0.06)[:-2])
     out = tmp_path / "results.json"
     code = "import typer; from cli.simulate import simulate; typer.run(simulate)"
-    completed = subprocess.run([sys.executable, "-c", code, str(bad), "--out", str(out)], cwd=ROOT,
+    completed = subprocess.run([sys.executable, "-c", code, str(bad), "--out", str(out)], cwd=REPO_ROOT,
                                capture_output=True, text=True, timeout=120, check=False)
     assert completed.returncode == 2, completed.stderr
     lines = [line for line in completed.stderr.splitlines() if line.strip()]
