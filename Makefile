@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 WORKERS ?= 2
 
-.PHONY: install test demo embedded realhand clean
+.PHONY: install test test-fast lint demo embedded realhand clean
 
 $(VENV)/.installed: pyproject.toml setup.py constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -16,9 +16,18 @@ $(VENV)/.installed: pyproject.toml setup.py constraints.txt
 
 install: $(VENV)/.installed
 
-test: install
+lint: install
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+test: lint
 	$(BIN)/python -m pytest -n $(WORKERS) --dist loadgroup -q
+
+# The inner loop: everything but the tests marked slow (whole-pipeline runs, real-hand simulations, the wheel,
+# kill -9) and those that need GMPP_ASSETS; under 2 minutes on 2 cores.
+test-fast: install
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -n $(WORKERS) --dist loadgroup -q -m "not slow and not assets"
 
 demo: install
 	$(BIN)/gmpp demo --out demo-out --workers $(WORKERS)

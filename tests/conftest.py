@@ -23,6 +23,13 @@ def _assets_dir() -> Path | None:
     return path.resolve()
 
 
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that uses the real assets, so that `-m "not assets"` (make test-fast) leaves them out."""
+    for item in items:
+        if "assets" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.assets)
+
+
 @pytest.fixture(scope="session")
 def assets() -> Path:
     """The GenDexGrasp-layout data folder; skips when GMPP_ASSETS is unset, fails when it is set but wrong."""

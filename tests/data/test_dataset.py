@@ -111,6 +111,7 @@ def test_labels_and_soft_maps_equal_brute_force_on_real_hands(hand_name, assets,
     check_labels_against_brute_force(load_hand(hand_name, assets), ["contactdb+apple", "ycb+baseball"], assets, tmp_path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("hand_name", ["proc_tri3", "proc_quad4"])
 def test_labels_and_soft_maps_equal_brute_force_on_procedural_hands(hand_name, tmp_path):
     """The same oracle without GMPP_ASSETS: built-in procedural hands on primitive objects."""
@@ -145,6 +146,7 @@ def test_interrupt_and_resume_equals_an_uninterrupted_run(small_source, small_da
     assert_same_datasets(small_dataset, out)
 
 
+@pytest.mark.slow
 def test_two_workers_equal_one(small_source, small_dataset, tmp_path):
     out = tmp_path / "two.h5"
     preprocess(small_source, out, config=SMALL, workers=2)
@@ -286,6 +288,7 @@ BAD = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", list(BAD))
 def test_bad_grasp_files_exit_2_with_one_line_and_no_output(kind, tmp_path):
     folder = _bad_file(tmp_path, kind)

@@ -46,6 +46,7 @@ def test_object_export_writes_cloud_and_a_loadable_urdf(tmp_path):
         p.disconnect(client)
 
 
+@pytest.mark.slow
 def test_shipped_grasps_are_the_recipes_and_hold_in_simulation():
     """The committed grasps match recipe.json (hands, objects, counts) and the current RECIPE, stay within the
     joint limits, and a sample of them holds in the simulator under a seed the synthesizer did not use."""

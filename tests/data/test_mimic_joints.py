@@ -371,6 +371,7 @@ def test_simulated_closing_keeps_every_mimic_joint_on_its_master(four_bar, proto
 # ------------------------------------------------------------------------------------------ synthesis
 
 
+@pytest.mark.slow
 def test_synthesis_of_the_four_bar_gripper_gives_q_of_width_10(four_bar, tmp_path):
     from gmpp_data.multidex import read_multidex
     from gmpp_data.synthesis import SynthesisConfig

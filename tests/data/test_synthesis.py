@@ -48,6 +48,7 @@ def test_sdf_of_a_ball_equals_the_analytic_distance():
     assert abs(float(sdf(far)) - 0.465) < 1e-3
 
 
+@pytest.mark.slow
 def test_optimisation_lowers_energy_and_is_deterministic():
     hand, ball = load_hand("proc_pinch2"), load_object("primitive+box_small")
     geometry, sdf = hand_geometry(hand), object_sdf(ball)
@@ -85,6 +86,7 @@ def synthesised(tmp_path_factory):
     return out, summary
 
 
+@pytest.mark.slow
 def test_kept_grasps_touch_without_penetrating_and_pass_resimulation(synthesised):
     from gmpp_data.simulation import evaluate_grasp_file, load_protocol
 
@@ -103,6 +105,7 @@ def test_kept_grasps_touch_without_penetrating_and_pass_resimulation(synthesised
     assert results["success_rate"]["overall"] >= 0.9
 
 
+@pytest.mark.slow
 def test_physics_filter_keeps_what_holds_under_every_seed(synthesised):
     """With two seeds a grasp passes only if it holds under the batch's seed and the next one: the filter's
     answer equals the AND of two single-seed runs (kept grasps shifted 0-24 mm, so that some are marginal)."""
@@ -121,12 +124,14 @@ def test_physics_filter_keeps_what_holds_under_every_seed(synthesised):
     assert twice.any() and not twice.all()
 
 
+@pytest.mark.slow
 def test_same_seed_same_file(synthesised, tmp_path):
     out, _ = synthesised
     synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp")
     assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_per_object(synthesised, tmp_path):
     out, _ = synthesised
     seen = []
@@ -144,6 +149,7 @@ def test_interrupted_run_resumes_per_object(synthesised, tmp_path):
     assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
 
 
+@pytest.mark.slow
 def test_a_damaged_part_is_redone(synthesised, tmp_path):
     """A truncated part file (the disk filled up, a copy was cut short) is synthesised again, not a traceback."""
     import shutil
@@ -198,6 +204,7 @@ def test_diverse_subset_is_greedy_farthest_selection_over_the_joints():
     np.testing.assert_array_equal(diverse_subset(q, 20), q)  # fewer than asked: all of them
 
 
+@pytest.mark.slow
 def test_a_larger_pool_keeps_the_most_spread_grasps(synthesised, tmp_path):
     out, first = synthesised
     pooled = synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", pool=3)

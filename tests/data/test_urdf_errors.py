@@ -142,6 +142,7 @@ CLI_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, message", CLI_CASES)
 def test_cli_check_bad_urdf_exits_2_with_one_line(text, message, tmp_path):
     path = tmp_path / "bad.urdf"

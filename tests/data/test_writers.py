@@ -137,6 +137,7 @@ def test_a_held_lock_stops_a_second_writer(name, tmp_path, small_dataset, grasp_
     assert not lock_path(out).exists()
 
 
+@pytest.mark.slow
 def test_two_preprocess_runs_on_one_output(tmp_path):
     """Started together: one writes the dataset, the other exits 2 with one line (locked, or the output exists
     if the first one finished before the second got going), and the dataset is whole."""

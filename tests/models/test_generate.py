@@ -159,6 +159,7 @@ def test_model_contacts_are_the_models_decoding(trained, small_data):
     assert prediction.active[0, :, 0].all()
 
 
+@pytest.mark.slow
 def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, tmp_path):
     model = from_pretrained(trained)
     inputs = DatasetInputs(small_data)
@@ -187,6 +188,7 @@ def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, t
     assert side == json.loads(json.dumps(document)) and side["grasps"][2]["rank"] == 0 and side["summary"][0]["ik_preset"] == "gmpp"
 
 
+@pytest.mark.slow
 def test_candidates_keep_the_lowest_residual_plus_penetration_of_each_group(trained, small_data):
     from gmpp_data.objects import load_object
     from gmpp_data.objects.sdf import object_sdf
@@ -296,6 +298,7 @@ def test_methods_of_one_label_merge_into_one_row():
         merge_methods([a, Method("GeoMatch", {"h3": model_b}, ["o2"])])
 
 
+@pytest.mark.slow
 def test_cli_generate_and_eval(trained, small_data, tmp_path):
     runner = CliRunner()
     out = tmp_path / "g.pt"

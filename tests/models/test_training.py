@@ -52,6 +52,7 @@ def weights(folder):
 
 
 # ------------------------------------------------------------------------------ learning
+@pytest.mark.slow
 def test_tiny_dataset_is_overfit_to_near_perfect_contact_ranking(tiny, tmp_path):
     # GeoMatch at the paper's widths on 9 grasps of 128 points (fits within ~200 steps for every seed tried)
     result = train(config(tiny, tmp_path / "run", model="geomatch", epochs=60, batch_size=3, lr=1e-3, val_fraction=0, augment=False, keep_checkpoints=1))
@@ -73,6 +74,7 @@ def test_tiny_dataset_is_overfit_to_near_perfect_contact_ranking(tiny, tmp_path)
     assert hit[active].all()
 
 
+@pytest.mark.slow
 def test_interrupted_and_resumed_run_equals_an_uninterrupted_one(tiny, tmp_path):
     common = dict(model="geomatchpp_scratch_small", epochs=3, batch_size=4, val_fraction=0.2, augment=True)
     straight = train(config(tiny, tmp_path / "straight", **common))
@@ -133,6 +135,7 @@ def _ddp_worker(rank: int, world_size: int, port: int, kwargs: dict) -> None:
     train(TrainConfig(**kwargs))
 
 
+@pytest.mark.slow
 def test_two_process_ddp_matches_one_process_with_the_combined_batch(tiny, tmp_path):
     import torch.multiprocessing as mp
 
@@ -303,6 +306,7 @@ def _runs(tiny, root):
             config(tiny, root / "gm", epochs=1)]
 
 
+@pytest.mark.slow
 def test_runs_side_by_side_equal_runs_in_turn_and_wait_for_their_encoders(tiny, tmp_path):
     from gmpp_models.training import train_runs
 
@@ -325,6 +329,7 @@ def test_runs_side_by_side_equal_runs_in_turn_and_wait_for_their_encoders(tiny, 
     assert sorted(epoch for kind, epoch in events if kind == "epoch") == [1, 1, 1, 2]
 
 
+@pytest.mark.slow
 def test_a_refused_run_side_by_side_raises_its_one_line_error(tiny, tmp_path):
     from gmpp_models.training import train_runs
 

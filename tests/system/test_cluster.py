@@ -33,7 +33,7 @@ from cli.main import app  # noqa: E402
 from gmpp_data.errors import GmppError  # noqa: E402
 from gmpp_data.parallel import ClusterError, check_address, pmap  # noqa: E402
 
-pytestmark = pytest.mark.xdist_group("ray_cluster")  # one head per run: `make test` distributes by group
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray_cluster")]  # one head per run: `make test` distributes by group
 runner = CliRunner()
 RAY = Path(sys.executable).with_name("ray")
 OBJECTS = "primitive+box_small,primitive+small_ball"

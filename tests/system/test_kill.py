@@ -17,7 +17,7 @@ import pytest
 from conftest import REPO_ROOT
 
 EMBEDDED = REPO_ROOT / "gmpp_data" / "embedded_data" / "MultiDex"
-pytestmark = pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")]
 
 
 def _gmpp(*args) -> subprocess.CompletedProcess:

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from conftest import REPO_ROOT
 
+pytestmark = pytest.mark.slow  # builds and installs a wheel
+
 ZOO_MODEL = "gmpp_demo_holdout_proc_pinch2"
 
 

@@ -328,6 +328,7 @@ def test_discrimination_cli_bad_input_is_one_line_exit_2(tmp_path, args, message
     assert not (tmp_path / "out" / "discrimination.md").exists()
 
 
+@pytest.mark.slow
 def test_discrimination_cli_end_to_end_on_a_procedural_hand(tmp_path):
     """One grasp per cell, geomatch IK (fast), gendexgrasp and strict: every condition, both protocols, the table."""
     out = tmp_path / "out"

@@ -86,6 +86,7 @@ def test_results_file_records_everything(grasp_file, tmp_path):
     assert set(data["diversity"]["proc_pinch2"]) == {"successful", "joint_std", "dro_std"}
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_and_worker_count_does_not_matter(grasp_file, tmp_path):
     outs = [tmp_path / f"r{i}.json" for i in range(3)]
     for out, workers in zip(outs, (1, 1, 2)):
@@ -149,6 +150,7 @@ def test_bad_input_one_line_exit_2_no_file(tmp_path, case, message):
     assert not out.exists() and not list(tmp_path.glob(".results.json*"))
 
 
+@pytest.mark.slow
 def test_cli_in_a_subprocess_exits_2_with_one_line(tmp_path):
     bad = _write_bad(tmp_path, _pinch_q(0.06)[:-2])
     out = tmp_path / "results.json"

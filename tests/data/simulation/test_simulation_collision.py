@@ -56,6 +56,7 @@ def test_convex_link_gets_one_hull():
     assert pieces[0].volume == pytest.approx(box.volume, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_concave_link_pieces_follow_its_surface_within_tolerance():
     mesh = u_bracket()
     pieces = link_pieces({"u": mesh}, "coacd", SETTINGS.coacd_threshold, SETTINGS.coacd_max_pieces,
@@ -93,6 +94,7 @@ def write_mesh_hand(folder) -> None:
     (folder / "meshhand.urdf").write_text('<?xml version="1.0"?>\n<robot name="meshhand">\n' + "\n".join(parts) + "\n</robot>\n")
 
 
+@pytest.mark.slow
 def test_parallel_and_serial_builds_write_the_same_bytes(tmp_path, monkeypatch):
     write_mesh_hand(tmp_path)
     hand = load_hand(str(tmp_path / "meshhand.urdf"))

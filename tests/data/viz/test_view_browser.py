@@ -56,6 +56,7 @@ def test_the_scene_check_rejects_a_blank_canvas():
     assert not _shows_scene(canvas)
 
 
+@pytest.mark.slow
 @requires_chromium
 def test_web_viewer_shows_the_dataset_view(tmp_path):
     folder = tmp_path / "multidex"
