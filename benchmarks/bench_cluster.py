@@ -46,11 +46,24 @@ def start_head(cpus: int, folder: Path) -> tuple[subprocess.Popen, str]:
         port = probe.getsockname()[1]
     log = folder / "head.log"
     with open(log, "wb") as handle:
-        head = subprocess.Popen([str(Path(sys.executable).with_name("ray")), "start", "--head", "--block", "--node-ip-address=127.0.0.1",
-                                 f"--port={port}", f"--num-cpus={cpus}", "--include-dashboard=false", "--disable-usage-stats",
-                                 f"--temp-dir={folder}"],
-                                stdout=handle, stderr=subprocess.STDOUT, start_new_session=True,
-                                env={**os.environ, "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"})
+        head = subprocess.Popen(
+            [
+                str(Path(sys.executable).with_name("ray")),
+                "start",
+                "--head",
+                "--block",
+                "--node-ip-address=127.0.0.1",
+                f"--port={port}",
+                f"--num-cpus={cpus}",
+                "--include-dashboard=false",
+                "--disable-usage-stats",
+                f"--temp-dir={folder}",
+            ],
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"},
+        )
     deadline = time.monotonic() + 180
     while b"Ray runtime started" not in log.read_bytes():
         if head.poll() is not None or time.monotonic() > deadline:
@@ -82,9 +95,11 @@ def one_run(objects: list[str], out: Path, config: SynthesisConfig, **where) -> 
 
 def conditions() -> str:
     load = ", ".join(f"{value:.2f}" for value in os.getloadavg())
-    return (f"{datetime.date.today().isoformat()}, {platform.node()}, {platform.processor() or platform.machine()}, "
-            f"{os.cpu_count()} cores, torch {torch.__version__} with {torch.get_num_threads()} thread(s) in this process "
-            f"(1 in every worker), load average {load} at the end")
+    return (
+        f"{datetime.date.today().isoformat()}, {platform.node()}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, torch {torch.__version__} with {torch.get_num_threads()} thread(s) in this process "
+        f"(1 in every worker), load average {load} at the end"
+    )
 
 
 def main() -> None:
@@ -124,22 +139,31 @@ def main() -> None:
     if not same:
         sys.exit("the Ray run and the local run wrote different files")
     local, ray = times["2 local workers"], times["Ray, 2-CPU local cluster"]
-    rows = [[label, f"{statistics.median(values):.1f}", f"{min(values):.1f}-{max(values):.1f}", " ".join(f"{v:.1f}" for v in values)]
-            for label, values in times.items()]
+    rows = [
+        [label, f"{statistics.median(values):.1f}", f"{min(values):.1f}-{max(values):.1f}", " ".join(f"{v:.1f}" for v in values)]
+        for label, values in times.items()
+    ]
     ratio = statistics.median(ray) / statistics.median(local)
     for row in rows:
         print(" | ".join(row))
     print(f"ratio Ray / local (medians): {ratio:.2f}; same bytes: {same}; connecting took {connecting:.1f} s")
     DOCS.mkdir(parents=True, exist_ok=True)
     lines = [
-        "# `benchmarks/bench_cluster.py`", "", f"Measured {conditions()}.", "",
+        "# `benchmarks/bench_cluster.py`",
+        "",
+        f"Measured {conditions()}.",
+        "",
         f"One `synthesize` run of proc_pinch2 on {len(objects)} objects ({', '.join(objects)}): 2 grasps per object, one batch of "
         f"{args.restarts} restarts x {args.iterations} iterations, physics filter gendexgrasp x 1 seed. Wall time per run, "
-        f"{args.repeats} repeats per path after one warm-up each, alternating; both paths wrote the same bytes.", "",
-        "| path | median (s) | spread, min-max (s) | every repeat (s) |", "|---|---|---|---|",
-        *("| " + " | ".join(row) + " |" for row in rows), "",
+        f"{args.repeats} repeats per path after one warm-up each, alternating; both paths wrote the same bytes.",
+        "",
+        "| path | median (s) | spread, min-max (s) | every repeat (s) |",
+        "|---|---|---|---|",
+        *("| " + " | ".join(row) + " |" for row in rows),
+        "",
         f"Ratio of medians, Ray / local: **{ratio:.2f}**. Connecting to the cluster (`ray.init`, once per command, "
-        f"not in the times above) took {connecting:.1f} s.", "",
+        f"not in the times above) took {connecting:.1f} s.",
+        "",
         "The machine's 2 cores were shared with other work during the measurement (a long-running niced background "
         "job and other test runs: see the load average), so both paths ran slower than on an idle machine and the "
         "spread is wider; the ratio compares runs taken side by side. The local path starts 2 fresh worker processes "

@@ -44,8 +44,11 @@ def collided_meshes(hand, settings) -> dict:
     """{link: visual mesh} of the links whose URDF collision becomes convex pieces, in URDF order (as
     build_hand_urdf picks them)."""
     tree = etree.fromstring(hand.urdf_text.encode())
-    return {link.get("name"): hand.link_meshes[link.get("name")] for link in tree.findall("link")
-            if link.findall("collision") and hand.link_meshes.get(link.get("name")) is not None}
+    return {
+        link.get("name"): hand.link_meshes[link.get("name")]
+        for link in tree.findall("link")
+        if link.findall("collision") and hand.link_meshes.get(link.get("name")) is not None
+    }
 
 
 def fresh_cache() -> None:
@@ -59,8 +62,9 @@ def today(meshes: dict, settings) -> tuple[float, float, dict, dict]:
     start, cpu = time.perf_counter(), time.process_time()
     for link, mesh in meshes.items():
         clock = time.perf_counter()
-        pieces[link] = convex_pieces(mesh, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
-                                     settings.hull_tolerance, settings.max_hull_vertices)
+        pieces[link] = convex_pieces(
+            mesh, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces, settings.hull_tolerance, settings.max_hull_vertices
+        )
         seconds[link] = time.perf_counter() - clock
     return time.perf_counter() - start, time.process_time() - cpu, pieces, seconds
 
@@ -77,8 +81,9 @@ def new(hand, meshes: dict, settings, workers: int) -> tuple[float, float, dict,
     start, cpu = time.perf_counter(), time.process_time()
     build_hand_urdf(hand, settings, workers=workers, on_link=on_link)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu
-    pieces = link_pieces(meshes, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
-                         settings.hull_tolerance, settings.max_hull_vertices)  # cache hits now
+    pieces = link_pieces(
+        meshes, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces, settings.hull_tolerance, settings.max_hull_vertices
+    )  # cache hits now
     return wall, cpu, pieces, seconds
 
 
@@ -108,8 +113,7 @@ def main() -> None:
         distinct = {}
         for link, mesh in meshes.items():
             distinct.setdefault(mesh_sha256(mesh), []).append(link)
-        concave = {digest: links for digest, links in distinct.items()
-                   if hull_gap(meshes[links[0]]) > settings.hull_tolerance}
+        concave = {digest: links for digest, links in distinct.items() if hull_gap(meshes[links[0]]) > settings.hull_tolerance}
         old_runs = [today(meshes, settings) for _ in range(args.baseline_repeats)]
         serial = new(hand, meshes, settings, 1)
         new_runs = [new(hand, meshes, settings, args.workers) for _ in range(args.repeats)]
@@ -123,28 +127,71 @@ def main() -> None:
             old_q, new_q = quality(mesh, old_pieces[link]), quality(mesh, new_pieces[link])
             for label, q in (("old", old_q), ("new", new_q)):
                 worst[label] = [max(worst[label][0], q[0]), max(worst[label][1], q[1])]
-            details.append([name, ", ".join(links), str(len(mesh.faces)), f"{old_runs[0][3][link]:.1f}",
-                            f"{serial[3][link]:.1f}",
-                            f"{len(old_pieces[link])} / {len(new_pieces[link])}",
-                            f"{old_q[0]:.2f} / {new_q[0]:.2f}", f"{old_q[1]:.2f} / {new_q[1]:.2f}",
-                            f"{old_q[2]:.2f} / {new_q[2]:.2f}"])
+            details.append(
+                [
+                    name,
+                    ", ".join(links),
+                    str(len(mesh.faces)),
+                    f"{old_runs[0][3][link]:.1f}",
+                    f"{serial[3][link]:.1f}",
+                    f"{len(old_pieces[link])} / {len(new_pieces[link])}",
+                    f"{old_q[0]:.2f} / {new_q[0]:.2f}",
+                    f"{old_q[1]:.2f} / {new_q[1]:.2f}",
+                    f"{old_q[2]:.2f} / {new_q[2]:.2f}",
+                ]
+            )
             print(" | ".join(details[-1]), flush=True)
         ratio = statistics.median(old_wall) / statistics.median(new_wall)
-        summary.append([name, str(len(meshes)), str(len(distinct)), str(len(concave)),
-                        " ".join(f"{t:.1f}" for t in old_wall), f"{old_runs[0][1]:.0f}",
-                        f"{serial[0]:.1f}", f"{serial[1]:.0f}", " ".join(f"{t:.1f}" for t in new_wall),
-                        f"{statistics.median(new_wall):.1f}", f"**{ratio:.1f}x**",
-                        f"{worst['old'][0]:.2f} / {worst['new'][0]:.2f}", f"{worst['old'][1]:.2f} / {worst['new'][1]:.2f}"])
+        summary.append(
+            [
+                name,
+                str(len(meshes)),
+                str(len(distinct)),
+                str(len(concave)),
+                " ".join(f"{t:.1f}" for t in old_wall),
+                f"{old_runs[0][1]:.0f}",
+                f"{serial[0]:.1f}",
+                f"{serial[1]:.0f}",
+                " ".join(f"{t:.1f}" for t in new_wall),
+                f"{statistics.median(new_wall):.1f}",
+                f"**{ratio:.1f}x**",
+                f"{worst['old'][0]:.2f} / {worst['new'][0]:.2f}",
+                f"{worst['old'][1]:.2f} / {worst['new'][1]:.2f}",
+            ]
+        )
         print(" | ".join(summary[-1]), flush=True)
-    header = ["hand", "links with collision", "distinct meshes", "CoACD meshes", "today (s)", "today CPU (s)",
-              "new, 1 worker (s)", "new, 1 worker CPU (s)", f"new, {args.workers} workers (s)", "new median (s)",
-              "ratio", "uncovered max (mm), today / new", "excess p99 (mm), today / new"]
-    detail_header = ["hand", "links (one mesh)", "faces", "today (s)", "new, 1 worker (s)", "pieces, today / new",
-                     "uncovered max (mm)", "excess p99 (mm)", "excess max (mm)"]
+    header = [
+        "hand",
+        "links with collision",
+        "distinct meshes",
+        "CoACD meshes",
+        "today (s)",
+        "today CPU (s)",
+        "new, 1 worker (s)",
+        "new, 1 worker CPU (s)",
+        f"new, {args.workers} workers (s)",
+        "new median (s)",
+        "ratio",
+        "uncovered max (mm), today / new",
+        "excess p99 (mm), today / new",
+    ]
+    detail_header = [
+        "hand",
+        "links (one mesh)",
+        "faces",
+        "today (s)",
+        "new, 1 worker (s)",
+        "pieces, today / new",
+        "uncovered max (mm)",
+        "excess p99 (mm)",
+        "excess max (mm)",
+    ]
     coacd = importlib.metadata.version("coacd")
     lines = [
-        "# `benchmarks/bench_collision.py`", "",
-        f"Measured {conditions()}; load average {load_at_start} at the start.", "",
+        "# `benchmarks/bench_collision.py`",
+        "",
+        f"Measured {conditions()}; load average {load_at_start} at the start.",
+        "",
         f"Cold-cache collision pieces of each MultiDex hand under the gendexgrasp protocol (CoACD {coacd}, threshold "
         f"{settings.coacd_threshold}, <= {settings.coacd_max_pieces} pieces, the hull where it is within "
         f"{1000 * settings.hull_tolerance:g} mm, {settings.max_hull_vertices} vertices per piece), every build from an "
@@ -155,14 +202,20 @@ def main() -> None:
         f"processes' fork server; one more cold build with 1 worker gives the new way's CPU seconds (CoACD runs in this "
         f"process then) and its time per mesh. Ratio = median today / median new with {args.workers} workers (wall "
         f"seconds). On an idle machine a build's wall time is about its CPU seconds (today) or its CPU seconds / "
-        f"{args.workers} (new), or the slowest mesh if that is longer.", "",
-        "| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-        *("| " + " | ".join(row) + " |" for row in summary), "",
+        f"{args.workers} (new), or the slowest mesh if that is longer.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(row) + " |" for row in summary),
+        "",
         "Per distinct CoACD mesh (links whose hull is within tolerance get the hull either way): the mesh surface "
         "outside the pieces (uncovered) and the pieces' reach beyond the mesh surface (excess: 99th percentile and "
-        "largest), from 20000 seeded samples each (`collision.pieces_distances`), today / new.", "",
-        "| " + " | ".join(detail_header) + " |", "|" + "---|" * len(detail_header),
-        *("| " + " | ".join(row) + " |" for row in details), "",
+        "largest), from 20000 seeded samples each (`collision.pieces_distances`), today / new.",
+        "",
+        "| " + " | ".join(detail_header) + " |",
+        "|" + "---|" * len(detail_header),
+        *("| " + " | ".join(row) + " |" for row in details),
+        "",
         "The machine's cores were shared with other work during the measurement (a long-running niced background "
         "job, other developers' tests: see the load averages), so every build ran slower than on an idle machine; "
         "today's and the new builds of a hand ran one after the other in the same process.",

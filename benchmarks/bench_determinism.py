@@ -33,8 +33,7 @@ SETTINGS = [  # (label, environment, --workers)
 
 
 def _gmpp(*args, env=None) -> None:
-    subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=ROOT, check=True, env={**os.environ, **(env or {})},
-                   stdout=subprocess.DEVNULL)
+    subprocess.run([sys.executable, "-m", "cli.main", *map(str, args)], cwd=ROOT, check=True, env={**os.environ, **(env or {})}, stdout=subprocess.DEVNULL)
 
 
 def _read(folder: Path) -> tuple[np.ndarray, list[dict]]:
@@ -59,20 +58,33 @@ def main() -> None:
     rows = []
     for label, ((q, records), raw) in runs.items():
         displacement = [abs((a["max_window_distance"] or 0) - (b["max_window_distance"] or 0)) for a, b in zip(records, records0)]
-        rows.append([label, "yes" if raw == bytes0 else "no", f"{int((np.abs(q - q0).max(1) > 0).sum())} of {len(q)}",
-                     f"{np.abs(q - q0).max():.1e}", f"{max(displacement):.1e}",
-                     f"{sum(r['success'] for r in records)} of {len(records)}",
-                     str(sum(a["success"] != b["success"] for a, b in zip(records, records0)))])
+        rows.append(
+            [
+                label,
+                "yes" if raw == bytes0 else "no",
+                f"{int((np.abs(q - q0).max(1) > 0).sum())} of {len(q)}",
+                f"{np.abs(q - q0).max():.1e}",
+                f"{max(displacement):.1e}",
+                f"{sum(r['success'] for r in records)} of {len(records)}",
+                str(sum(a["success"] != b["success"] for a, b in zip(records, records0))),
+            ]
+        )
         print(" | ".join(rows[-1]), flush=True)
     path = write_report(
         "determinism",
         f"`gmpp eval --model {MODEL}` on the demo dataset (its held-out hand on the test objects, seed 0, gendexgrasp "
         f"protocol, gmpp IK), each setting in its own process, compared with the first row",
-        ["setting", "grasp file byte-identical", "grasps that differ", "largest joint difference (rad)",
-         "largest change of the simulated window displacement (m)", "succeeded", "outcomes that differ"],
+        [
+            "setting",
+            "grasp file byte-identical",
+            "grasps that differ",
+            "largest joint difference (rad)",
+            "largest change of the simulated window displacement (m)",
+            "succeeded",
+            "outcomes that differ",
+        ],
         rows,
-        "This machine's torch kernels are AVX2; 'plain kernels' sets ATEN_CPU_CAPABILITY=default and "
-        "MKL_ENABLE_INSTRUCTIONS=SSE4_2.",
+        "This machine's torch kernels are AVX2; 'plain kernels' sets ATEN_CPU_CAPABILITY=default and MKL_ENABLE_INSTRUCTIONS=SSE4_2.",
     )
     print(f"wrote {path}")
 

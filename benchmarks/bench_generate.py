@@ -76,8 +76,14 @@ def time_ik(hand, grasps: int, scipy_grasps: int, seed: int, repeats: int) -> di
         results[preset] = solve_ik(hand, targets, normals, IKConfig(preset=preset, normal_offset=0.0))
 
     times = interleaved({preset: (lambda p=preset: solve(p)) for preset in ("geomatch", "gmpp")}, repeats=repeats, warmup=1)
-    rows = {preset: {"times": [t / grasps for t in times[preset]], "under_2mm": float(np.mean(results[preset].rms < 0.002)),
-                     "median_mm": float(np.median(results[preset].rms) * 1000)} for preset in times}
+    rows = {
+        preset: {
+            "times": [t / grasps for t in times[preset]],
+            "under_2mm": float(np.mean(results[preset].rms < 0.002)),
+            "median_mm": float(np.median(results[preset].rms) * 1000),
+        }
+        for preset in times
+    }
     seconds, errors = [], []
     for i in range(scipy_grasps):
         start = start_pose(hand, targets[i])  # set-up, outside the timer (gmpp computes its start inside its own)
@@ -136,7 +142,9 @@ def main() -> None:
         ik = time_ik(hand, args.grasps, args.scipy_grasps, seed=1, repeats=args.repeats)
         base = median(ik["scipy (reference)"]["times"])
         for method, row in ik.items():
-            rows.append(["IK", name, method, spread(row["times"]), f"{100 * row['under_2mm']:.0f}%", f"{row['median_mm']:.3f}", f"{base / median(row['times']):.1f}x"])
+            rows.append(
+                ["IK", name, method, spread(row["times"]), f"{100 * row['under_2mm']:.0f}%", f"{row['median_mm']:.3f}", f"{base / median(row['times']):.1f}x"]
+            )
             print(" | ".join(rows[-1]), flush=True)
     for name in hands:
         contacts = time_contacts(name, objects[0], assets, args.repeats)
@@ -144,12 +152,17 @@ def main() -> None:
         for method, values in contacts.items():
             rows.append([f"contacts on {objects[0]}", name, method, spread(values), "", "", f"{base / median(values):.2f}x"])
             print(" | ".join(rows[-1]), flush=True)
-    path = write_report("generate", f"{args.threads} torch threads, load average {load} at the start; IK: {args.grasps} targets from known poses per "
-                        f"hand, one batch per preset, a warm-up then {args.repeats} rounds of both presets in turn; the scipy baseline "
-                        f"solves {args.scipy_grasps} of them once each from the same start. Contacts: paper-size models, 4 grasps (ranks "
-                        f"0/20/50/100) per call, a warm-up then {args.repeats} rounds of every model in turn; the reference (dense) row is "
-                        f"one teacher-forced forward pass (less work than gmpp's decoding, so gmpp's speed-up is a lower bound) on "
-                        f"adjacencies built before timing (its data loader's work)", header, rows)
+    path = write_report(
+        "generate",
+        f"{args.threads} torch threads, load average {load} at the start; IK: {args.grasps} targets from known poses per "
+        f"hand, one batch per preset, a warm-up then {args.repeats} rounds of both presets in turn; the scipy baseline "
+        f"solves {args.scipy_grasps} of them once each from the same start. Contacts: paper-size models, 4 grasps (ranks "
+        f"0/20/50/100) per call, a warm-up then {args.repeats} rounds of every model in turn; the reference (dense) row is "
+        f"one teacher-forced forward pass (less work than gmpp's decoding, so gmpp's speed-up is a lower bound) on "
+        f"adjacencies built before timing (its data loader's work)",
+        header,
+        rows,
+    )
     print(f"wrote {path}")
 
 

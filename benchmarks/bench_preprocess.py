@@ -81,7 +81,7 @@ def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
         "labels batched": lambda: labels(slice(0, count)),
         "labels loop": lambda: [labels(slice(i, i + 1)) for i in range(count)],
         "full batched": lambda: _compute_chunk(ChunkTask(hand.name, 0, q, index)),
-        "full loop": lambda: [_compute_chunk(ChunkTask(hand.name, i, q[i:i + 1], index[i:i + 1])) for i in range(count)],
+        "full loop": lambda: [_compute_chunk(ChunkTask(hand.name, i, q[i : i + 1], index[i : i + 1])) for i in range(count)],
     }
     return interleaved(functions, repeats=repeats, warmup=1)
 
@@ -93,8 +93,15 @@ def preprocess_seconds(source: Path, assets, workers: int, out: Path) -> float:
     """Wall seconds of one `preprocess`; also records when its grasp phase began and its first chunk was written."""
     started = time.perf_counter()
     marks = {}
-    preprocess(source, out, assets, workers=workers, overwrite=True, on_start=lambda total, done: marks.setdefault("start", time.perf_counter()),
-               on_chunk=lambda rows: marks.setdefault("chunk", time.perf_counter()))
+    preprocess(
+        source,
+        out,
+        assets,
+        workers=workers,
+        overwrite=True,
+        on_start=lambda total, done: marks.setdefault("start", time.perf_counter()),
+        on_chunk=lambda rows: marks.setdefault("chunk", time.perf_counter()),
+    )
     end = time.perf_counter()
     STAGES.setdefault(workers, []).append((marks["start"] - started, marks["chunk"] - started))
     return end - started
@@ -132,29 +139,60 @@ def main() -> None:
             for what in ("labels", "full"):
                 batched, loop = median(times[f"{what} batched"]), median(times[f"{what} loop"])
                 label = "GeoMatch labels" if what == "labels" else "labels + soft map + penetration"
-                rows.append([f"{name}: {label}, batched, one core", str(args.chunk_grasps), spread(times[f"{what} batched"]), f"{args.chunk_grasps / batched:.0f}", f"{loop / batched:.1f}x the loop"])
-                rows.append([f"{name}: {label}, per-grasp loop, one core", str(args.chunk_grasps), spread(times[f"{what} loop"]), f"{args.chunk_grasps / loop:.0f}", ""])
+                rows.append(
+                    [
+                        f"{name}: {label}, batched, one core",
+                        str(args.chunk_grasps),
+                        spread(times[f"{what} batched"]),
+                        f"{args.chunk_grasps / batched:.0f}",
+                        f"{loop / batched:.1f}x the loop",
+                    ]
+                )
+                rows.append(
+                    [f"{name}: {label}, per-grasp loop, one core", str(args.chunk_grasps), spread(times[f"{what} loop"]), f"{args.chunk_grasps / loop:.0f}", ""]
+                )
                 print(" | ".join(rows[-2]), "\n" + " | ".join(rows[-1]), flush=True)
         source = make_source(args.assets, args.grasps, tmp / "src")
-        runs = interleaved({workers: (lambda w=workers: preprocess_seconds(source, args.assets, w, tmp / f"w{w}.h5")) for workers in (1, 2)},
-                           repeats=args.repeats, warmup=0)
+        runs = interleaved(
+            {workers: (lambda w=workers: preprocess_seconds(source, args.assets, w, tmp / f"w{w}.h5")) for workers in (1, 2)}, repeats=args.repeats, warmup=0
+        )
         for workers, seconds in runs.items():
             ratio = f"{median(runs[1]) / median(seconds):.2f}x 1 worker" if workers == 2 else ""
-            rows.append([f"`preprocess --workers {workers}`, {', '.join(HANDS)} on {len(OBJECTS)} objects, start-up included", str(args.grasps),
-                         spread(seconds), f"{args.grasps / median(seconds):.0f}", ratio])
+            rows.append(
+                [
+                    f"`preprocess --workers {workers}`, {', '.join(HANDS)} on {len(OBJECTS)} objects, start-up included",
+                    str(args.grasps),
+                    spread(seconds),
+                    f"{args.grasps / median(seconds):.0f}",
+                    ratio,
+                ]
+            )
             rows.append(["  of which: reading the grasps and the static data (to the grasp phase)", "", spread([a for a, _ in STAGES[workers]]), "", ""])
-            rows.append([f"  of which: to the first written chunk of {PreprocessConfig().chunk} grasps (worker start-up included)", "", spread([b for _, b in STAGES[workers]]), "", ""])
+            rows.append(
+                [
+                    f"  of which: to the first written chunk of {PreprocessConfig().chunk} grasps (worker start-up included)",
+                    "",
+                    spread([b for _, b in STAGES[workers]]),
+                    "",
+                    "",
+                ]
+            )
             print(" | ".join(rows[-3]), "\n" + " | ".join(rows[-2]), "\n" + " | ".join(rows[-1]), flush=True)
         if args.rss:
             for count in (2000, 20000):
                 source = make_source(args.assets, count, tmp / f"rss_{count}")
                 rows.append(["peak RSS (MB) of `preprocess`, one worker", str(count), f"{peak_rss(source, args.assets, tmp / 'rss.h5'):.0f}", "", ""])
                 print(" | ".join(rows[-1]), flush=True)
-    path = write_report("preprocess", f"Load average {load} at the start. Per-grasp rows: one torch thread, the same grasps (near the objects' "
-                        f"surfaces, `poses_near_surface`) batched in one chunk and in a loop of one-grasp calls of the same functions, "
-                        f"a warm-up then {args.repeats} rounds running both in turn. Whole-preprocess rows: wall seconds from the call to "
-                        f"the renamed output (reading, static data, worker start-up, grasps, writing), 1 and 2 workers alternating, "
-                        f"{args.repeats} runs each", header, rows)
+    path = write_report(
+        "preprocess",
+        f"Load average {load} at the start. Per-grasp rows: one torch thread, the same grasps (near the objects' "
+        f"surfaces, `poses_near_surface`) batched in one chunk and in a loop of one-grasp calls of the same functions, "
+        f"a warm-up then {args.repeats} rounds running both in turn. Whole-preprocess rows: wall seconds from the call to "
+        f"the renamed output (reading, static data, worker start-up, grasps, writing), 1 and 2 workers alternating, "
+        f"{args.repeats} runs each",
+        header,
+        rows,
+    )
     print(f"wrote {path}")
 
 

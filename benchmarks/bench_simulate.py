@@ -54,13 +54,15 @@ class _Contact:
         self.hand = hand
         self.interior = ObjectInterior(obj.mesh, build_object_urdf(obj, protocol.object).pieces())
         rng = np.random.default_rng(0)
-        self.samples = {i: np.asarray(trimesh.sample.sample_surface(hand.link_meshes[link], 200, seed=rng)[0])
-                        for i, link in enumerate(hand.link_names) if hand.link_meshes.get(link) is not None}
+        self.samples = {
+            i: np.asarray(trimesh.sample.sample_surface(hand.link_meshes[link], 200, seed=rng)[0])
+            for i, link in enumerate(hand.link_names)
+            if hand.link_meshes.get(link) is not None
+        }
 
     def deep_links(self, q: np.ndarray, depth: float) -> set[int]:
         transforms = self.hand.link_transforms(q)[0]
-        return {i for i, points in self.samples.items()
-                if self.interior.depth(points @ transforms[i, :3, :3].T + transforms[i, :3, 3]) > depth}
+        return {i for i, points in self.samples.items() if self.interior.depth(points @ transforms[i, :3, :3].T + transforms[i, :3, 3]) > depth}
 
 
 def plausible_grasps(hand, obj, count: int, seed: int, protocol) -> np.ndarray:
@@ -154,11 +156,15 @@ def main() -> None:
     if args.assets is None:
         sys.exit("set GMPP_ASSETS or pass --assets (the GenDexGrasp data folder)")
     capacity = machine_speedup(args.workers)
-    print(f"{os.cpu_count()} CPUs visible; object {args.object}; {args.grasps} grasps per hand; "
-          f"{args.workers} processes on a pure-Python loop run {capacity:.2f}x faster than 1 (the ceiling here)")
+    print(
+        f"{os.cpu_count()} CPUs visible; object {args.object}; {args.grasps} grasps per hand; "
+        f"{args.workers} processes on a pure-Python loop run {capacity:.2f}x faster than 1 (the ceiling here)"
+    )
     n = args.workers
-    print(f"{'protocol':12s} {'hand':11s} {'prepare s':>9s} {'1 worker s/grasp':>16s} "
-          f"{f'{n} workers s/grasp/core':>22s} {'speed-up':>8s} {'after start-up':>14s} {'success':>8s}")
+    print(
+        f"{'protocol':12s} {'hand':11s} {'prepare s':>9s} {'1 worker s/grasp':>16s} "
+        f"{f'{n} workers s/grasp/core':>22s} {'speed-up':>8s} {'after start-up':>14s} {'success':>8s}"
+    )
     worst = 0.0
     with tempfile.TemporaryDirectory() as folder:
         for preset in PRESETS:
@@ -167,8 +173,7 @@ def main() -> None:
                 hand = load_hand(name, args.assets)
                 obj = load_object(args.object, args.assets)
                 grasps = closed_grasps(hand, obj, plausible_grasps(hand, obj, args.grasps, 0, protocol), protocol)
-                path = write_multidex(Path(folder) / f"{name}.pt", grasps,
-                                      [args.object] * args.grasps, [name] * args.grasps)
+                path = write_multidex(Path(folder) / f"{name}.pt", grasps, [args.object] * args.grasps, [name] * args.grasps)
                 clock = time.perf_counter()
                 jobs, _ = read_jobs(path, args.assets)
                 prepare_assets(jobs, RunSettings(protocol, Path(args.assets).resolve(), 0))  # builds / warms the cache
@@ -176,8 +181,9 @@ def main() -> None:
                 timings, done, documents = {}, {}, {}
                 for workers in (1, n):
                     stamps = done.setdefault(workers, [])
-                    results, _ = evaluate_grasp_file(path, args.assets, protocol, seed=0, workers=workers,
-                                                     on_result=lambda record, s=stamps: s.append(time.perf_counter()))
+                    results, _ = evaluate_grasp_file(
+                        path, args.assets, protocol, seed=0, workers=workers, on_result=lambda record, s=stamps: s.append(time.perf_counter())
+                    )
                     timings[workers] = results["run"]["simulate_seconds"]
                     documents[workers] = {k: v for k, v in results.items() if k != "run"}
                 assert documents[1] == documents[n], "the worker count changed the results"
@@ -186,13 +192,18 @@ def main() -> None:
                 # steady state: grasps finished after each worker's first one, over the time they took
                 steady = (done[n][-1] - done[n][n - 1]) / max(1, args.grasps - n)
                 worst = max(worst, per_core_1)
-                print(f"{preset:12s} {name:11s} {prepare:9.1f} {per_core_1:16.3f} {per_core_n:22.3f} "
-                      f"{timings[1] / timings[n]:7.2f}x {per_core_1 / steady:13.2f}x "
-                      f"{documents[1]['success_rate']['overall']:8.2f}")
+                print(
+                    f"{preset:12s} {name:11s} {prepare:9.1f} {per_core_1:16.3f} {per_core_n:22.3f} "
+                    f"{timings[1] / timings[n]:7.2f}x {per_core_1 / steady:13.2f}x "
+                    f"{documents[1]['success_rate']['overall']:8.2f}"
+                )
     verdict = "meets" if worst <= 1.0 else "misses"
-    print(f"worst: {worst:.3f} s per grasp per core ({verdict} the 1 s target). The {n}-worker wall time includes "
-          f"starting the workers (the fork server imports gmpp once, a few seconds); 'after start-up' is the "
-          f"throughput once every worker has finished a grasp. Compare both with the {capacity:.2f}x ceiling.")
+    print(
+        f"worst: {worst:.3f} s per grasp per core ({verdict} the 1 s target). The {n}-worker wall time includes "
+        f"starting the workers (the fork server imports gmpp once, a few seconds); 'after start-up' is the "
+        f"throughput once every worker has finished a grasp. Compare both with the {capacity:.2f}x ceiling."
+    )
+
 
 if __name__ == "__main__":
     main()

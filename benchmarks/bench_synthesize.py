@@ -58,8 +58,16 @@ def previous_grasp_energy(geometry, sdf, q, contacts, weights, centre):
     joints = q[:, 9:]
     e_joints = (torch.relu(joints - geometry.upper) + torch.relu(geometry.lower - joints)).sum(-1)
     total = weights.fc * e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joints * e_joints
-    return {"total": total, "fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joints": e_joints,
-            "contact_distance": distance.abs().amax(-1), "depth": depth.amax(-1)}
+    return {
+        "total": total,
+        "fc": e_fc,
+        "dis": e_dis,
+        "pen": e_pen,
+        "spen": e_spen,
+        "joints": e_joints,
+        "contact_distance": distance.abs().amax(-1),
+        "depth": depth.amax(-1),
+    }
 
 
 @contextmanager
@@ -117,13 +125,28 @@ def main() -> None:
             measured[label] = (rates, kept_total)
         (before, kept_before), (after, kept_after) = measured["previous"], measured["today"]
         ratio = statistics.median(after) / statistics.median(before) if statistics.median(before) else float("nan")
-        rows.append([name, args.object, f"{kept_before}", f"{statistics.median(before):.2f} ({min(before):.2f}-{max(before):.2f})",
-                     f"{kept_after}", f"{statistics.median(after):.2f} ({min(after):.2f}-{max(after):.2f})", f"{ratio:.2f}x"])
+        rows.append(
+            [
+                name,
+                args.object,
+                f"{kept_before}",
+                f"{statistics.median(before):.2f} ({min(before):.2f}-{max(before):.2f})",
+                f"{kept_after}",
+                f"{statistics.median(after):.2f} ({min(after):.2f}-{max(after):.2f})",
+                f"{ratio:.2f}x",
+            ]
+        )
         print(" | ".join(rows[-1]), flush=True)
-    header = ["hand", "object", "kept, previous", "kept / CPU-min, previous: median (min-max)", "kept, today",
-              "kept / CPU-min, today: median (min-max)", "ratio of medians"]
-    write_report("synthesize", f"{args.repeats} repeats of {args.batches} x 32 restarts per path, physics filter gendexgrasp x 2 seeds",
-                 header, rows)
+    header = [
+        "hand",
+        "object",
+        "kept, previous",
+        "kept / CPU-min, previous: median (min-max)",
+        "kept, today",
+        "kept / CPU-min, today: median (min-max)",
+        "ratio of medians",
+    ]
+    write_report("synthesize", f"{args.repeats} repeats of {args.batches} x 32 restarts per path, physics filter gendexgrasp x 2 seeds", header, rows)
 
 
 if __name__ == "__main__":

@@ -219,7 +219,7 @@ def run_child(arguments: list[str], threads: int) -> dict | None:
     if output.returncode or not lines:
         print(f"{' '.join(arguments)}: child failed ({output.returncode}): {output.stderr.strip().splitlines()[-1:]}", flush=True)
         return None
-    return json.loads(lines[-1][len("RESULT "):])
+    return json.loads(lines[-1][len("RESULT ") :])
 
 
 # ------------------------------------------------------------------------------ driver
@@ -243,9 +243,11 @@ def main() -> None:
         return
 
     started_load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-    print(f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs; load average {started_load}; "
-          f"a warm-up step, then {args.repeats} rounds of one step per model in turn, in one process per batch size; "
-          f"peak RSS of each model alone in its own process")
+    print(
+        f"torch {torch.__version__}, {args.threads} thread(s), {os.cpu_count()} CPUs; load average {started_load}; "
+        f"a warm-up step, then {args.repeats} rounds of one step per model in turn, in one process per batch size; "
+        f"peak RSS of each model alone in its own process"
+    )
     difference = check_baseline_matches_geomatch_reference()
     print(f"dense baseline vs gmpp geomatch_reference, same weights: max |output difference| {difference:.1e}")
     rows, header = [], ["batch", "model", "s/step, median (min-max)", "samples/s", "peak RSS (GB)", "ratios"]
@@ -253,7 +255,9 @@ def main() -> None:
     for batch_size in sorted(set(args.batches) | set(args.rss_only)):
         timed = batch_size in args.batches
         times = run_child(["--child-times", str(batch_size), "--repeats", str(args.repeats), "--models", *args.models], args.threads) if timed else None
-        rss = {kind: (run_child(["--child-rss", str(batch_size), "--models", kind], args.threads) or {}).get("peak_rss_gb", float("nan")) for kind in args.models}
+        rss = {
+            kind: (run_child(["--child-rss", str(batch_size), "--models", kind], args.threads) or {}).get("peak_rss_gb", float("nan")) for kind in args.models
+        }
         medians = {kind: median(times["times"][kind]) for kind in args.models} if times else {}
         for kind in args.models:
             ratios = []
@@ -266,17 +270,27 @@ def main() -> None:
                 if medians:
                     ratios.append(f"step {medians[kind] / medians['geomatch']:.2f}x geomatch's")
                 ratios.append(f"RSS {rss[kind] / rss['geomatch']:.2f}x geomatch's")
-            row = [str(batch_size), kind, spread(times["times"][kind]) if times else "-",
-                   f"{batch_size / medians[kind]:.2f}" if medians else "-", f"{rss[kind]:.2f}", "; ".join(ratios)]
+            row = [
+                str(batch_size),
+                kind,
+                spread(times["times"][kind]) if times else "-",
+                f"{batch_size / medians[kind]:.2f}" if medians else "-",
+                f"{rss[kind]:.2f}",
+                "; ".join(ratios),
+            ]
             rows.append(row)
             print(" | ".join(row), flush=True)
     if not args.no_report:
-        path = write_report("train", f"Forward + backward + gradient clip + Adam at the paper configuration (S_O 2048, S_G 1000, k 8, 512-d), "
-                            f"synthetic batches, {args.threads} torch thread(s); per batch size one process runs a warm-up step of every "
-                            f"model, then {args.repeats} rounds of one step per model in turn (median, min-max); peak RSS (VmHWM) of each "
-                            f"model alone in a fresh process after two steps. Load average at the start {started_load}. The dense "
-                            f"reference gets its adjacencies as input (built before timing); it matches geomatch_reference to {difference:.0e}",
-                            header, rows)
+        path = write_report(
+            "train",
+            f"Forward + backward + gradient clip + Adam at the paper configuration (S_O 2048, S_G 1000, k 8, 512-d), "
+            f"synthetic batches, {args.threads} torch thread(s); per batch size one process runs a warm-up step of every "
+            f"model, then {args.repeats} rounds of one step per model in turn (median, min-max); peak RSS (VmHWM) of each "
+            f"model alone in a fresh process after two steps. Load average at the start {started_load}. The dense "
+            f"reference gets its adjacencies as input (built before timing); it matches geomatch_reference to {difference:.0e}",
+            header,
+            rows,
+        )
         print(f"wrote {path}")
 
 

@@ -50,13 +50,19 @@ def main() -> None:
         counter = iter(range(1_000_000))
 
         def plan(name: str):
-            return [replace(item["config"], tensorboard=False) for item in training_plan(load_recipe("demo"), data, root / f"{name}{next(counter)}", "small", 0, args.epochs)]
+            return [
+                replace(item["config"], tensorboard=False)
+                for item in training_plan(load_recipe("demo"), data, root / f"{name}{next(counter)}", "small", 0, args.epochs)
+            ]
 
         threads = torch.get_num_threads()
         runs = len(plan("x"))
         load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
-        print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, default {threads} thread(s); the demo recipe's {runs} runs, "
-              f"{args.epochs} epoch(s) each; load average {load}; a warm-up round, then {args.repeats} rounds", flush=True)
+        print(
+            f"torch {torch.__version__}, {os.cpu_count()} CPUs, default {threads} thread(s); the demo recipe's {runs} runs, "
+            f"{args.epochs} epoch(s) each; load average {load}; a warm-up round, then {args.repeats} rounds",
+            flush=True,
+        )
         last = {}
 
         def alone():
@@ -67,20 +73,31 @@ def main() -> None:
             last["side"] = plan("side")
             train_runs(last["side"], processes=args.processes)
 
-        times = interleaved({"in turn": lambda: [train(config) for config in plan("in_turn")], "side by side": side, "one run alone": alone},
-                            repeats=args.repeats, warmup=1)
+        times = interleaved(
+            {"in turn": lambda: [train(config) for config in plan("in_turn")], "side by side": side, "one run alone": alone}, repeats=args.repeats, warmup=1
+        )
         equal = same_weights(Path(last["alone"].out), Path(last["side"][0].out))
         in_turn, side_by_side, one = (median(times[k]) for k in ("in turn", "side by side", "one run alone"))
-        rows = [[f"the {runs} runs in turn, {threads} threads each", spread(times["in turn"]), ""],
-                [f"side by side, {args.processes} processes of 1 thread", spread(times["side by side"]), f"{in_turn / side_by_side:.2f}x faster than in turn"],
-                ["the first run alone, 1 thread", spread(times["one run alone"]), f"one run on {threads} threads is {one / (in_turn / runs):.2f}x faster than on 1"]]
+        rows = [
+            [f"the {runs} runs in turn, {threads} threads each", spread(times["in turn"]), ""],
+            [f"side by side, {args.processes} processes of 1 thread", spread(times["side by side"]), f"{in_turn / side_by_side:.2f}x faster than in turn"],
+            [
+                "the first run alone, 1 thread",
+                spread(times["one run alone"]),
+                f"one run on {threads} threads is {one / (in_turn / runs):.2f}x faster than on 1",
+            ],
+        ]
         for row in rows:
             print(" | ".join(row))
         print(f"side-by-side weights equal the run alone on 1 thread: {equal}")
-        path = write_report("train_side_by_side", f"The demo recipe's {runs} runs ({args.epochs} epoch(s) each, wall seconds with each process's "
-                            f"start-up), load average {load} at the start; a warm-up round, then {args.repeats} rounds of the three in turn "
-                            f"(median, min-max). Side-by-side weights equal those of the run trained alone: {equal}",
-                            ["what", "seconds, median (min-max)", "ratio"], rows)
+        path = write_report(
+            "train_side_by_side",
+            f"The demo recipe's {runs} runs ({args.epochs} epoch(s) each, wall seconds with each process's "
+            f"start-up), load average {load} at the start; a warm-up round, then {args.repeats} rounds of the three in turn "
+            f"(median, min-max). Side-by-side weights equal those of the run trained alone: {equal}",
+            ["what", "seconds, median (min-max)", "ratio"],
+            rows,
+        )
         print(f"wrote {path}")
 
 

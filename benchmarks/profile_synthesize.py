@@ -44,8 +44,11 @@ PARTS = [
 
 
 def cumulative(stats: pstats.Stats, where: list[tuple[str, str]]) -> float:
-    return sum(cum for (filename, _, function), (_, _, _, cum, _) in stats.stats.items()
-               if any(filename.endswith(suffix) and function == name for suffix, name in where))
+    return sum(
+        cum
+        for (filename, _, function), (_, _, _, cum, _) in stats.stats.items()
+        if any(filename.endswith(suffix) and function == name for suffix, name in where)
+    )
 
 
 def profile_one(hand, object_name, assets, batches: int, iterations: int) -> tuple[dict, int, int, int, float]:
@@ -100,8 +103,16 @@ def main() -> None:
         hand = load_hand(name, assets)
         if args.cold:
             cold_rows.append([name, args.object, *(f"{v:.1f}" for v in cold_build(hand, args.object, assets))])
-        synthesize_object(hand, args.object, assets, 1, SynthesisConfig(iterations=5, restarts=2), KeepRule(),
-                          SimulationFilter(hand.name, "gendexgrasp", assets, 1), max_batches=1)  # warm the real cache
+        synthesize_object(
+            hand,
+            args.object,
+            assets,
+            1,
+            SynthesisConfig(iterations=5, restarts=2),
+            KeepRule(),
+            SimulationFilter(hand.name, "gendexgrasp", assets, 1),
+            max_batches=1,
+        )  # warm the real cache
         for label, context in (("previous", previous_release), ("today", None)):
             if context is None:
                 shares, tried, passed, kept, seconds = profile_one(hand, args.object, assets, args.batches, SynthesisConfig.iterations)
@@ -115,11 +126,14 @@ def main() -> None:
     header = ["hand", "path", "tried", "passed geometry", "kept", "CPU s (profiled)", "CPU s per kept", "tries not kept", "where the time went"]
     notes = "cProfile adds overhead to every Python call, so the absolute seconds run high; the shares are what the file is for."
     if cold_rows:
-        notes += ("\n\nOne-time cost per object and per hand on a machine, cold cache (CPU s):\n\n"
-                  "| hand | object | object SDF + collision pieces | hand collision pieces |\n|---|---|---|---|\n"
-                  + "\n".join("| " + " | ".join(r) + " |" for r in cold_rows))
-    write_report("synthesize_profile", f"{args.batches} batches of 32 restarts on {args.object}, physics filter gendexgrasp x 2 seeds, warm cache",
-                 header, rows, notes)
+        notes += (
+            "\n\nOne-time cost per object and per hand on a machine, cold cache (CPU s):\n\n"
+            "| hand | object | object SDF + collision pieces | hand collision pieces |\n|---|---|---|---|\n"
+            + "\n".join("| " + " | ".join(r) + " |" for r in cold_rows)
+        )
+    write_report(
+        "synthesize_profile", f"{args.batches} batches of 32 restarts on {args.object}, physics filter gendexgrasp x 2 seeds, warm cache", header, rows, notes
+    )
 
 
 if __name__ == "__main__":

@@ -106,14 +106,19 @@ def check(
     console.print("[bold]derived configuration[/] (save as YAML and pass with --config to change it):")
     console.print(yaml.safe_dump(report["config"], sort_keys=False, default_flow_style=None), highlight=False)
     if report["dof"] == 0:
-        console.print("[yellow]note[/]: the hand has no movable joint (one link, or only fixed joints): synthesize, generate and eval "
-                      "need at least one revolute, continuous or prismatic joint", highlight=False)
+        console.print(
+            "[yellow]note[/]: the hand has no movable joint (one link, or only fixed joints): synthesize, generate and eval "
+            "need at least one revolute, continuous or prismatic joint",
+            highlight=False,
+        )
         return
     console.print("[green]ok[/]: the hand is usable by every gmpp stage")
 
 
 def _print_summary(summary: dict) -> None:
-    console.print(f"[bold]{summary['name']}[/]  {summary['dof']} DoF, q length {summary['q_dim']}, root '{summary['root_link']}', rest pose {summary['rest_pose']}")
+    console.print(
+        f"[bold]{summary['name']}[/]  {summary['dof']} DoF, q length {summary['q_dim']}, root '{summary['root_link']}', rest pose {summary['rest_pose']}"
+    )
     console.print(f"urdf: {summary['urdf']}\nconfiguration: {summary['config_source']}")
     for message in summary.get("warnings", []):
         console.print(f"[yellow]warning[/]: {message}", highlight=False)
@@ -121,16 +126,31 @@ def _print_summary(summary: dict) -> None:
     for column in ("#", "name", "type", "lower", "upper", "limits from", "rest", "effort", "velocity", "followers"):
         joints.add_column(column)
     for i, j in enumerate(summary["joints"]):
-        joints.add_row(str(i), j["name"], j["type"], f"{j['lower']:.3f}", f"{j['upper']:.3f}", j["limits_source"], f"{j['rest']:.3f}",
-                       str(j["effort"]), str(j["velocity"]), str(len(j["followers"])) if j["followers"] else "")
+        joints.add_row(
+            str(i),
+            j["name"],
+            j["type"],
+            f"{j['lower']:.3f}",
+            f"{j['upper']:.3f}",
+            j["limits_source"],
+            f"{j['rest']:.3f}",
+            str(j["effort"]),
+            str(j["velocity"]),
+            str(len(j["followers"])) if j["followers"] else "",
+        )
     console.print(joints)
     if summary["mimic_joints"]:
         mimics = Table(title="mimic joints (not in q: value = multiplier x master + offset)")
         for column in ("name", "master", "multiplier", "offset", "reaches"):
             mimics.add_column(column)
         for m in summary["mimic_joints"]:
-            mimics.add_row(m["name"], m["master"] + ("" if m["declared"] == m["master"] else f" (via {m['declared']})"),
-                           f"{m['multiplier']:g}", f"{m['offset']:g}", f"[{m['lower']:.3f}, {m['upper']:.3f}]")
+            mimics.add_row(
+                m["name"],
+                m["master"] + ("" if m["declared"] == m["master"] else f" (via {m['declared']})"),
+                f"{m['multiplier']:g}",
+                f"{m['offset']:g}",
+                f"[{m['lower']:.3f}, {m['upper']:.3f}]",
+            )
         console.print(mimics)
     keypoints = Table(title="keypoints (0 seeds grasp generation)")
     for column in ("#", "name", "link", "xyz (link frame, m)"):
@@ -149,7 +169,13 @@ def _print_summary(summary: dict) -> None:
         fmt = lambda *keys: " ".join(f"{f[k]:+.3f}" for k in keys)  # noqa: E731
         mesh = ("yes" if node["has_mesh"] else "no") + ("" if links[node["link"]]["in_point_cloud"] or not node["has_mesh"] else " (excluded)")
         table.add_row(
-            str(node["node"]), node["link"], mesh, fmt("offset_x", "offset_y", "offset_z"), fmt("centre_x", "centre_y", "centre_z"),
-            fmt("size_x", "size_y", "size_z"), fmt("axis_x", "axis_y", "axis_z"), fmt("limit_lower", "limit_upper"),
+            str(node["node"]),
+            node["link"],
+            mesh,
+            fmt("offset_x", "offset_y", "offset_z"),
+            fmt("centre_x", "centre_y", "centre_z"),
+            fmt("size_x", "size_y", "size_z"),
+            fmt("axis_x", "axis_y", "axis_z"),
+            fmt("limit_lower", "limit_upper"),
         )
     console.print(table)

@@ -118,8 +118,7 @@ class Progress(rich.progress.Progress):
                 if quiet_for is not None:
                     if finished or now - last_time < quiet_for:
                         return
-                elif last_finished or not (finished or now - last_time >= self.LINE_SECONDS
-                                           or (tenth > last_tenth and now - last_time >= self.MIN_GAP)):
+                elif last_finished or not (finished or now - last_time >= self.LINE_SECONDS or (tenth > last_tenth and now - last_time >= self.MIN_GAP)):
                     return
             self._printed[task_id] = (now, tenth, finished)
             self.console.print(self.make_tasks_table([task]))
@@ -140,8 +139,10 @@ def claim_output(path, overwrite: bool = False, resumable: bool = False):
 
 OVERWRITE_HELP = "Replace an existing output (without it an existing output is refused)."
 
-RAY_HELP = ("Run the tasks on a Ray cluster instead of --workers processes, same output: auto (the cluster this machine "
-            "joined, or $RAY_ADDRESS), HOST:PORT of the head, or ray://HOST:10001 (docs/cluster.md).")
+RAY_HELP = (
+    "Run the tasks on a Ray cluster instead of --workers processes, same output: auto (the cluster this machine "
+    "joined, or $RAY_ADDRESS), HOST:PORT of the head, or ray://HOST:10001 (docs/cluster.md)."
+)
 
 
 def print_json(data) -> None:

@@ -72,22 +72,35 @@ def info(path: Path = typer.Argument(..., help="Dataset .h5 file."), json: bool 
     if json:
         print_json(summary)
         return
-    console.print(f"[bold]{path}[/]  schema v{summary['schema_version']}, gmpp {summary['gmpp_version']}, modified {summary['modified']}, {summary['size_mb']:.1f} MB")
+    console.print(
+        f"[bold]{path}[/]  schema v{summary['schema_version']}, gmpp {summary['gmpp_version']}, modified {summary['modified']}, {summary['size_mb']:.1f} MB"
+    )
     table = Table(title=f"{summary['grasps']} grasps on {len(summary['objects'])} objects")
     for column in ("hand", "DoF", "grasps", "objects", "active keypoints", "median penetration (mm)"):
         table.add_column(column, justify="right" if column != "hand" else "left")
     for hand, row in summary["hands"].items():
-        table.add_row(hand, str(row["dof"]), str(row["grasps"]), str(row["objects"]), f"{row['active_keypoints_mean']:.2f}", f"{row['penetration_max_median_mm']:.1f}")
+        table.add_row(
+            hand, str(row["dof"]), str(row["grasps"]), str(row["objects"]), f"{row['active_keypoints_mean']:.2f}", f"{row['penetration_max_median_mm']:.1f}"
+        )
     console.print(table)
     splits = Table(title="splits")
     for column in ("name", "train objects", "test objects", "train hands", "test hands", "rule"):
         splits.add_column(column)
     for name, split in summary["splits"].items():
-        splits.add_row(name, str(len(split["train_objects"])), str(len(split["test_objects"])), ", ".join(split["train_hands"]), ", ".join(split["test_hands"]), split["rule"])
+        splits.add_row(
+            name,
+            str(len(split["train_objects"])),
+            str(len(split["test_objects"])),
+            ", ".join(split["train_hands"]),
+            ", ".join(split["test_hands"]),
+            split["rule"],
+        )
     console.print(splits)
     config = summary["config"]
     console.print("config: " + ", ".join(f"{k}={v}" for k, v in config.items()))
-    console.print(f"sources: {len(summary['provenance'].get('grasp_files', {}))} grasp files, {len(summary['provenance'].get('hand_meshes', {}))} hand meshes, {len(summary['provenance'].get('objects', {}))} objects (sha256 in --json)")
+    console.print(
+        f"sources: {len(summary['provenance'].get('grasp_files', {}))} grasp files, {len(summary['provenance'].get('hand_meshes', {}))} hand meshes, {len(summary['provenance'].get('objects', {}))} objects (sha256 in --json)"
+    )
 
 
 @handles_errors

@@ -33,7 +33,14 @@ def demo(
     progress, new_callbacks = train_progress()
     with progress:
         task = progress.add_task("demo", total=None, item="")
-        report = run_demo(out, seed, workers, epochs, on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=new_callbacks,
-                          on_grasp=lambda: progress.update(task, advance=1))
+        report = run_demo(
+            out,
+            seed,
+            workers,
+            epochs,
+            on_stage=lambda stage: progress.update(task, item=stage),
+            train_callbacks=new_callbacks,
+            on_grasp=lambda: progress.update(task, advance=1),
+        )
     print_report(report, out)
     console.print("the rows: a small GeoMatch++ for each held-out hand, random contacts, and the dataset's own contacts (the ceiling); same IK and simulator")

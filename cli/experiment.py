@@ -33,16 +33,23 @@ def list_experiments():
         table.add_column(column)
     for name in list_recipes():
         recipe = load_recipe(name)
-        table.add_row(name, recipe.split, ", ".join(r.label for r in recipe.rows) + ("; " + ", ".join(recipe.baselines) if recipe.baselines else ""),
-                      ", ".join(recipe.scales), recipe.description)
+        table.add_row(
+            name,
+            recipe.split,
+            ", ".join(r.label for r in recipe.rows) + ("; " + ", ".join(recipe.baselines) if recipe.baselines else ""),
+            ", ".join(recipe.scales),
+            recipe.description,
+        )
     console.print(table)
 
 
 @app.command("show")
 @handles_errors
-def show(name: str = typer.Argument(..., help="Recipe name or YAML file."),
-         data: Optional[Path] = typer.Option(None, "--data", help="Also print the training commands for this dataset."),
-         scale: str = typer.Option("paper", "--scale", help="Scale of the printed commands.")):
+def show(
+    name: str = typer.Argument(..., help="Recipe name or YAML file."),
+    data: Optional[Path] = typer.Option(None, "--data", help="Also print the training commands for this dataset."),
+    scale: str = typer.Option("paper", "--scale", help="Scale of the printed commands."),
+):
     """A recipe, and with --data the `gmpp train` runs it makes."""
     from gmpp_models.experiments import load_recipe, training_plan
 
@@ -58,15 +65,24 @@ def train_progress():
     side)."""
     from gmpp_models.training import TrainCallbacks
 
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
-                        console=console, transient=False)
+    progress = Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[item]}"),
+        console=console,
+        transient=False,
+    )
 
     def new_callbacks():
         state = {"task": None}
 
         def on_start(summary):
             run = Path(summary["out"])
-            state["task"] = progress.add_task(f"train {run.parent.name}/{run.name}", total=summary["epochs"], completed=summary.get("resumed_from") or 0, item="")
+            state["task"] = progress.add_task(
+                f"train {run.parent.name}/{run.name}", total=summary["epochs"], completed=summary.get("resumed_from") or 0, item=""
+            )
 
         def on_epoch_end(row):
             loss = row.get("train_loss", row.get("loss"))
@@ -106,9 +122,20 @@ def run(
     progress, new_callbacks = train_progress()
     with progress:
         grasps = progress.add_task("simulate", total=None, item="")
-        report = run_experiment(recipe, data, out, scale, assets, seed, seeds, epochs, workers,
-                                on_stage=lambda stage: progress.update(grasps, item=stage), train_callbacks=new_callbacks,
-                                on_grasp=lambda: progress.update(grasps, advance=1))
+        report = run_experiment(
+            recipe,
+            data,
+            out,
+            scale,
+            assets,
+            seed,
+            seeds,
+            epochs,
+            workers,
+            on_stage=lambda stage: progress.update(grasps, item=stage),
+            train_callbacks=new_callbacks,
+            on_grasp=lambda: progress.update(grasps, advance=1),
+        )
     if json:
         print_json(report)
         return
@@ -118,11 +145,17 @@ def run(
 @app.command("discrimination")
 @handles_errors
 def discrimination(
-    grasps: list[str] = typer.Option(..., "--grasps", help="HAND=PATH: the hand's own grasps, a MultiDex .pt or a synthesis parts folder "
-                                     "(e.g. ezgripper=gmpp_data/realhand_data/MultiDex/ezgripper). Repeat per hand."),
+    grasps: list[str] = typer.Option(
+        ...,
+        "--grasps",
+        help="HAND=PATH: the hand's own grasps, a MultiDex .pt or a synthesis parts folder "
+        "(e.g. ezgripper=gmpp_data/realhand_data/MultiDex/ezgripper). Repeat per hand.",
+    ),
     out: Path = typer.Option(Path("docs/results/discrimination"), "--out", help="Folder for discrimination.md/.json (and factors.md/.json)."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    protocol: Optional[list[str]] = typer.Option(None, "--protocol", help="Protocols side by side, the paper-faithful first (default: gendexgrasp, dro, strict)."),
+    protocol: Optional[list[str]] = typer.Option(
+        None, "--protocol", help="Protocols side by side, the paper-faithful first (default: gendexgrasp, dro, strict)."
+    ),
     objects: Optional[list[str]] = typer.Option(None, "--objects", help="Objects (default: the grasps' training objects, GenDexGrasp's split)."),
     per_cell: int = typer.Option(12, "--per-cell", min=1, help="Grasps per (hand, condition, protocol)."),
     ik: Optional[list[str]] = typer.Option(None, "--ik", help="IK presets for the random contacts (default: gmpp, geomatch; the factor sweep uses the first)."),
@@ -155,29 +188,41 @@ def discrimination(
         sources[hand.strip()] = Path(path.strip())
     if skip_table and not factors:
         raise GmppError("--factors-only needs --factors")
-    config = DiscriminationConfig(protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed,
-                                  ik_presets=tuple(split_names(ik) or ("gmpp", "geomatch")))
+    config = DiscriminationConfig(
+        protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed, ik_presets=tuple(split_names(ik) or ("gmpp", "geomatch"))
+    )
     names = split_names(objects)
     stems = ([] if skip_table else ["discrimination"]) + (["factors"] if factors else [])
     for stem in stems:
         for suffix in (".md", ".json"):
             check_output(out / f"{stem}{suffix}", overwrite=overwrite)
-    progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
-                        console=console)
+    progress = Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"), console=console
+    )
     written = []
     with progress:
         if not skip_table:
             task = progress.add_task("discrimination", total=count_grasps(sources, config), item="")
-            report = discrimination_report(sources, assets, config, names, workers, on_stage=lambda s: progress.update(task, item=s),
-                                           on_grasp=lambda: progress.update(task, advance=1))
+            report = discrimination_report(
+                sources, assets, config, names, workers, on_stage=lambda s: progress.update(task, item=s), on_grasp=lambda: progress.update(task, advance=1)
+            )
             written += list(write_discrimination(report, out).values())
         if factors:
             from gmpp_data.simulation.discrimination import FACTORS
 
             task = progress.add_task("factors", total=len(sources) * (1 + len(FACTORS)) * 2 * per_cell, item="")
-            report = factor_report(sources, assets, config.protocols[0], per_cell=per_cell, seed=seed, ik_preset=config.ik_presets[0],
-                                   objects=names, workers=workers,
-                                   on_stage=lambda s: progress.update(task, item=s), on_grasp=lambda: progress.update(task, advance=1))
+            report = factor_report(
+                sources,
+                assets,
+                config.protocols[0],
+                per_cell=per_cell,
+                seed=seed,
+                ik_preset=config.ik_presets[0],
+                objects=names,
+                workers=workers,
+                on_stage=lambda s: progress.update(task, item=s),
+                on_grasp=lambda: progress.update(task, advance=1),
+            )
             written += list(write_discrimination(report, out, "factors").values())
     for path in written:
         console.print(f"wrote {path}")

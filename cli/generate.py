@@ -37,22 +37,42 @@ def _generation_config(ranks: str, ik: str, iterations: int, initial_poses: int,
         rank_list = tuple(int(r) for r in ranks.split(",") if r.strip())
     except ValueError:
         raise GmppError(f"--ranks must be comma-separated integers, got '{ranks}'") from None
-    return GenerationConfig(ranks=rank_list, sample=sample, temperature=temperature, seed=seed, candidates=candidates,
-                            ik=IKConfig(preset=ik, iterations=iterations, initial_poses=initial_poses, seed=seed))
+    return GenerationConfig(
+        ranks=rank_list,
+        sample=sample,
+        temperature=temperature,
+        seed=seed,
+        candidates=candidates,
+        ik=IKConfig(preset=ik, iterations=iterations, initial_poses=initial_poses, seed=seed),
+    )
 
 
 def _progress() -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[item]}"),
-                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, transient=True)
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[item]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
 
 
 @handles_errors
 def generate(
-    model: str = typer.Option(..., "--model", help="Checkpoint folder, training run folder, zoo:NAME, or a baseline: 'random' (random contacts) or 'dataset' (the --data file's own grasps' contacts)."),
+    model: str = typer.Option(
+        ...,
+        "--model",
+        help="Checkpoint folder, training run folder, zoo:NAME, or a baseline: 'random' (random contacts) or 'dataset' (the --data file's own grasps' contacts).",
+    ),
     hand: str = typer.Option(..., "--hand", help="Hand to generate for (any hand gmpp can load)."),
     objects: List[str] = typer.Option(..., "--objects", help="Objects (comma-separated or repeated)."),
     out: Path = typer.Option(..., "--out", help="MultiDex .pt to write; <stem>.generation.json gets contacts and IK residuals."),
-    data: Optional[Path] = typer.Option(None, "--data", help="Take the clouds and graphs from this dataset (default: compute them with the model's preprocessing)."),
+    data: Optional[Path] = typer.Option(
+        None, "--data", help="Take the clouds and graphs from this dataset (default: compute them with the model's preprocessing)."
+    ),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
     ranks: str = typer.Option(DEFAULT_RANKS, "--ranks", help=RANKS_HELP),
     candidates: int = typer.Option(1, "--candidates", min=1, help=CANDIDATES_HELP),
@@ -95,20 +115,34 @@ def generate(
         table.add_row(name, str(count))
     console.print(table)
     rms, seconds = summary["ik_rms_mm"], summary["seconds_per_grasp"]
-    console.print(f"IK residual: median {rms['median']} mm, 95th percentile {rms['p95']} mm, {100 * summary['ik_under_2mm']:.0f} % under 2 mm; "
-                  f"seconds per grasp: contacts {seconds['contacts']:.3f}, IK {seconds['ik']:.3f}"
-                  + (f" ({summary['ik_solves_per_grasp']} candidate solves each)" if summary["ik_solves_per_grasp"] > 1 else ""))
+    console.print(
+        f"IK residual: median {rms['median']} mm, 95th percentile {rms['p95']} mm, {100 * summary['ik_under_2mm']:.0f} % under 2 mm; "
+        f"seconds per grasp: contacts {seconds['contacts']:.3f}, IK {seconds['ik']:.3f}"
+        + (f" ({summary['ik_solves_per_grasp']} candidate solves each)" if summary["ik_solves_per_grasp"] > 1 else "")
+    )
     console.print(f"wrote {out} and {out.with_name(out.stem + '.generation.json')}")
 
 
 @handles_errors
 def evaluate(
-    model: Optional[List[str]] = typer.Option(None, "--model", help="Checkpoint (folder, run folder, zoo:NAME); repeat for several. Each is evaluated on its split's held-out hand(s) and test objects."),
+    model: Optional[List[str]] = typer.Option(
+        None,
+        "--model",
+        help="Checkpoint (folder, run folder, zoo:NAME); repeat for several. Each is evaluated on its split's held-out hand(s) and test objects.",
+    ),
     data: Path = typer.Option(..., "--data", help="The dataset the models were trained on (its clouds, graphs and splits)."),
     out: Path = typer.Option(..., "--out", help="Folder for grasps, simulation results, report.json and table.md/.csv/.png."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
-    protocol: Optional[List[str]] = typer.Option(None, "--protocol", help="Simulation protocols side by side (preset or YAML file; repeat or comma-separate), the paper-faithful first, e.g. gendexgrasp,strict. Default: gendexgrasp."),
-    baseline: Optional[List[str]] = typer.Option(None, "--baseline", help="Add a baseline row, same IK and simulator: 'random' (random contacts) or 'dataset' (the dataset's own grasps' contacts: the ceiling)."),
+    protocol: Optional[List[str]] = typer.Option(
+        None,
+        "--protocol",
+        help="Simulation protocols side by side (preset or YAML file; repeat or comma-separate), the paper-faithful first, e.g. gendexgrasp,strict. Default: gendexgrasp.",
+    ),
+    baseline: Optional[List[str]] = typer.Option(
+        None,
+        "--baseline",
+        help="Add a baseline row, same IK and simulator: 'random' (random contacts) or 'dataset' (the dataset's own grasps' contacts: the ceiling).",
+    ),
     label: Optional[List[str]] = typer.Option(None, "--label", help="Row label per --model (default: the model's registry name)."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Evaluate on these hands instead of each model's held-out hand(s)."),
     objects: Optional[List[str]] = typer.Option(None, "--objects", help="Evaluate on these objects instead of each split's test objects."),
@@ -151,8 +185,19 @@ def evaluate(
     total = len(protocols) * seeds * sum(len(m.hands) * len(m.objects) * len(config.ranks) for m in methods)
     with _progress() as progress:
         task = progress.add_task("evaluate", total=total, item="")
-        report = run_evaluation(methods, inputs, assets, protocols, config, range(seeds), out, workers,
-                                on_stage=lambda stage: progress.update(task, item=stage), on_grasp=lambda: progress.update(task, advance=1), ray=ray)
+        report = run_evaluation(
+            methods,
+            inputs,
+            assets,
+            protocols,
+            config,
+            range(seeds),
+            out,
+            workers,
+            on_stage=lambda stage: progress.update(task, item=stage),
+            on_grasp=lambda: progress.update(task, advance=1),
+            ray=ray,
+        )
     paths = write_tables(report, out)
     if json:
         print_json(report)

@@ -50,5 +50,7 @@ def rebuild(
             error_console.print("interrupted: run the same command again to resume (finished objects are kept)")
             raise typer.Exit(130) from None
     for hand, summary in record["hands"].items():
-        console.print(f"{hand}: {summary['kept']} kept of {summary['tried']} tried, {summary['cpu_seconds'] / 60:.1f} CPU min, "
-                      f"joint diversity {summary['joint_diversity']:.3f} rad")
+        console.print(
+            f"{hand}: {summary['kept']} kept of {summary['tried']} tried, {summary['cpu_seconds'] / 60:.1f} CPU min, "
+            f"joint diversity {summary['joint_diversity']:.3f} rad"
+        )

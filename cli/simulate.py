@@ -31,10 +31,17 @@ from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console
 def simulate(
     grasps: Path = typer.Argument(..., help="MultiDex-format .pt file: {'info', 'metadata': [(q, object, hand), ...]}."),
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder (urdf/, object/); needed for MultiDex hands and objects."),
-    protocol: str = typer.Option("gendexgrasp", "--protocol", help="Preset (gendexgrasp, dro: the reference tests; strict: gmpp's own) or a protocol YAML file (docs/simulation.md)."),
+    protocol: str = typer.Option(
+        "gendexgrasp", "--protocol", help="Preset (gendexgrasp, dro: the reference tests; strict: gmpp's own) or a protocol YAML file (docs/simulation.md)."
+    ),
     overrides: Optional[List[str]] = typer.Option(None, "--set", help="Override one protocol value, section.key=value (repeatable), e.g. push.duration=0.5."),
     out: Path = typer.Option(..., "--out", help="Results JSON, written when the run is complete."),
-    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes, each with its own pybullet client (and for a new hand's collision pieces, before); results do not depend on it."),
+    workers: int = typer.Option(
+        1,
+        "--workers",
+        min=1,
+        help="Worker processes, each with its own pybullet client (and for a new hand's collision pieces, before); results do not depend on it.",
+    ),
     ray: Optional[str] = typer.Option(None, "--ray", help=RAY_HELP),
     seed: int = typer.Option(0, "--seed", help="Seeds the controller's and the penetration check's samples."),
     hand: Optional[List[str]] = typer.Option(None, "--hand", help="Only grasps of this hand (repeatable)."),
@@ -42,7 +49,9 @@ def simulate(
     max_per_pair: Optional[int] = typer.Option(None, "--max-per-pair", min=1, help="Only the first N grasps of each (hand, object) pair."),
     record_trajectories: bool = typer.Option(False, "--record-trajectories", help="Also write <out stem>.trajectories.h5 (object and link poses) for replay."),
     record_every: int = typer.Option(8, "--record-every", min=1, help="Keep every N-th physics step in the trajectories."),
-    fixed_root: bool = typer.Option(False, "--fixed-root", help="Weld the hand root instead of driving 6 virtual joints (same as --set hand.root=fixed; faster, a deviation)."),
+    fixed_root: bool = typer.Option(
+        False, "--fixed-root", help="Weld the hand root instead of driving 6 virtual joints (same as --set hand.root=fixed; faster, a deviation)."
+    ),
     json: bool = typer.Option(False, "--json", help="Print the summary as JSON instead of tables."),
     overwrite: bool = typer.Option(False, "--overwrite", help=OVERWRITE_HELP),
 ):
@@ -73,8 +82,14 @@ def simulate(
     if fixed_root:
         changes["hand.root"] = "fixed"  # recorded with the protocol's parameters like any override
     settings = load_protocol(protocol, changes)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TimeRemainingColumn(), TextColumn("{task.fields[status]}"))
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[status]}"),
+    )
     tasks = {}
     succeeded = [0, 0]
     with Progress(*columns, console=error_console if json else console, transient=json) as progress:
@@ -97,9 +112,21 @@ def simulate(
             progress.update(tasks["simulate"], advance=1, status=f"{succeeded[0]}/{succeeded[1]} succeeded")
 
         results, records = evaluate_grasp_file(
-            grasps, assets, settings, seed=seed, workers=workers, hands=hand or None, objects=object_ or None,
-            max_per_pair=max_per_pair, record_every=record_every if record_trajectories else 0, on_stage=on_stage, on_prepared=on_prepared, on_result=on_result, ray=ray,
-            on_link=on_link)
+            grasps,
+            assets,
+            settings,
+            seed=seed,
+            workers=workers,
+            hands=hand or None,
+            objects=object_ or None,
+            max_per_pair=max_per_pair,
+            record_every=record_every if record_trajectories else 0,
+            on_stage=on_stage,
+            on_prepared=on_prepared,
+            on_result=on_result,
+            ray=ray,
+            on_link=on_link,
+        )
     if record_trajectories:
         from gmpp_data.hands import load_hand
         from gmpp_data.hands.catalog import hand_reference
@@ -128,19 +155,34 @@ def _print_tables(results: dict) -> None:
     protocol = results["protocol"]
     rates, counts, diversity = results["success_rate"], results["counts"], results["diversity"]
     table = Table(title=f"success under {protocol['name']} v{protocol['version']} (seed {results['seed']})")
-    for column, justify in (("hand", "left"), ("grasps", "right"), ("succeeded", "right"), ("success", "right"),
-                            ("joint std (rad)", "right"), ("DRO std", "right"), ("penetrating", "right")):
+    for column, justify in (
+        ("hand", "left"),
+        ("grasps", "right"),
+        ("succeeded", "right"),
+        ("success", "right"),
+        ("joint std (rad)", "right"),
+        ("DRO std", "right"),
+        ("penetrating", "right"),
+    ):
         table.add_column(column, justify=justify)
     penetrating = {}
     for grasp in results["grasps"]:
         penetrating[grasp["hand"]] = penetrating.get(grasp["hand"], 0) + bool(grasp.get("penetration", {}).get("flagged"))
     for hand, rate in rates["per_hand"].items():
         count = counts["per_hand"][hand]
-        table.add_row(hand, str(count["grasps"]), str(count["succeeded"]), _percent(rate),
-                      _number(diversity[hand]["joint_std"]), _number(diversity[hand]["dro_std"]), str(penetrating.get(hand, 0)))
+        table.add_row(
+            hand,
+            str(count["grasps"]),
+            str(count["succeeded"]),
+            _percent(rate),
+            _number(diversity[hand]["joint_std"]),
+            _number(diversity[hand]["dro_std"]),
+            str(penetrating.get(hand, 0)),
+        )
     overall = counts["overall"]
-    table.add_row("[bold]all[/]", str(overall["grasps"]), str(overall["succeeded"]), f"[bold]{_percent(rates['overall'])}[/]",
-                  "", "", str(counts["penetrating"]))
+    table.add_row(
+        "[bold]all[/]", str(overall["grasps"]), str(overall["succeeded"]), f"[bold]{_percent(rates['overall'])}[/]", "", "", str(counts["penetrating"])
+    )
     console.print(table)
     objects = Table(title="success per object")
     objects.add_column("object")
@@ -151,5 +193,4 @@ def _print_tables(results: dict) -> None:
     console.print(objects)
     run = results["run"]
     where = f"the Ray cluster at {run['ray']}" if run.get("ray") else f"{run['workers']} worker(s)"
-    console.print(f"{run['simulate_seconds']:.1f} s simulating on {where}, "
-                  f"{run['seconds_per_grasp']:.2f} s per grasp")
+    console.print(f"{run['simulate_seconds']:.1f} s simulating on {where}, {run['seconds_per_grasp']:.2f} s per grasp")

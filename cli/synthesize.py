@@ -44,8 +44,12 @@ def synthesize(
     iterations: int = typer.Option(400, "--iterations", min=1, help="Annealing steps per batch."),
     max_batches: int = typer.Option(8, "--max-batches", min=1, help="Batches tried per object before giving up."),
     physics_seeds: int = typer.Option(2, "--physics-seeds", min=1, help="Keep a grasp only if it passes the protocol under this many simulator seeds."),
-    open_fraction: str = typer.Option("0.1,0.5", "--open-fraction", help="LOW,HIGH: each joint starts at lower + U(LOW, HIGH) x its range (wider: more diverse grasps)."),
-    pool: int = typer.Option(1, "--pool", min=1, help="Keep the per-object grasps most spread in joint space among up to POOL x --per-object that pass (1: the first that pass)."),
+    open_fraction: str = typer.Option(
+        "0.1,0.5", "--open-fraction", help="LOW,HIGH: each joint starts at lower + U(LOW, HIGH) x its range (wider: more diverse grasps)."
+    ),
+    pool: int = typer.Option(
+        1, "--pool", min=1, help="Keep the per-object grasps most spread in joint space among up to POOL x --per-object that pass (1: the first that pass)."
+    ),
     contacts: Optional[Path] = typer.Option(None, "--contacts", help="Contact candidates: GenDexGrasp's contact_<hand>.json (default: automatic)."),
 ):
     """Make MultiDex-format grasp data for any URDF hand; resumable per object (run again after an interruption)."""
@@ -63,9 +67,22 @@ def synthesize(
             progress.update(task, advance=1, last=f"{result.object}: {len(result.q)} kept of {result.tried} ({note})")
 
         try:
-            summary = run(hand, list(objects), per_object, out, assets, config, protocol=None if protocol == "none" else protocol,
-                          max_batches=max_batches, contacts_file=contacts, workers=workers, physics_seeds=physics_seeds,
-                          on_object=on_object, pool=pool, ray=ray)
+            summary = run(
+                hand,
+                list(objects),
+                per_object,
+                out,
+                assets,
+                config,
+                protocol=None if protocol == "none" else protocol,
+                max_batches=max_batches,
+                contacts_file=contacts,
+                workers=workers,
+                physics_seeds=physics_seeds,
+                on_object=on_object,
+                pool=pool,
+                ray=ray,
+            )
         except KeyboardInterrupt:
             error_console.print("interrupted: run the same command again to resume (finished objects are kept)")
             raise typer.Exit(130) from None

@@ -48,8 +48,12 @@ def train(
     model: str = typer.Option("geomatchpp", "--model", help="Registered model (gmpp zoo list --architectures)."),
     holdout_hand: Optional[str] = typer.Option(None, "--holdout-hand", help="Train on every other hand (split holdout_<hand>)."),
     split: Optional[str] = typer.Option(None, "--split", help="Stored split to train on (default: objects)."),
-    init_encoders: Optional[str] = typer.Option(None, "--init-encoders", help="GeoMatch checkpoint (folder, run folder or zoo:NAME) giving GeoMatch++'s object and gripper encoders."),
-    freeze_encoders: Optional[bool] = typer.Option(None, "--freeze-encoders/--finetune-encoders", help="Freeze or fine-tune the loaded encoders (default: the model's)."),
+    init_encoders: Optional[str] = typer.Option(
+        None, "--init-encoders", help="GeoMatch checkpoint (folder, run folder or zoo:NAME) giving GeoMatch++'s object and gripper encoders."
+    ),
+    freeze_encoders: Optional[bool] = typer.Option(
+        None, "--freeze-encoders/--finetune-encoders", help="Freeze or fine-tune the loaded encoders (default: the model's)."
+    ),
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Default: the model's (GeoMatch 200, GeoMatch++ 150)."),
     batch_size: Optional[int] = typer.Option(None, "--batch-size", min=1, help="Global batch (default: GeoMatch 64, GeoMatch++ 32)."),
     lr: Optional[float] = typer.Option(None, "--lr", help="Adam learning rate (default: GeoMatch 1e-4, GeoMatch++ 5e-5)."),
@@ -60,10 +64,14 @@ def train(
     val_fraction: float = typer.Option(0.05, "--val-fraction", help="Share of the training part held out for validation (0: none)."),
     val_by: str = typer.Option("grasps", "--val-by", help="Carve validation by 'grasps' or 'objects' (of the training part only)."),
     augment: bool = typer.Option(True, "--augment/--no-augment", help="GeoMatch's rotation augmentation."),
-    mask_inactive: Optional[bool] = typer.Option(None, "--mask-inactive/--keep-inactive", help="Leave keypoints beyond 4 cm out of the losses (default: keep, as the reference)."),
+    mask_inactive: Optional[bool] = typer.Option(
+        None, "--mask-inactive/--keep-inactive", help="Leave keypoints beyond 4 cm out of the losses (default: keep, as the reference)."
+    ),
     precision: str = typer.Option("auto", "--precision", help="auto, fp32, bf16 or fp16 (auto: bf16/fp16 on GPU, fp32 on CPU)."),
     device: str = typer.Option("auto", "--device", help="auto, cpu or cuda."),
-    threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Torch CPU threads (default: torch's). CPU weights depend on it; the demo's runs use 1."),
+    threads: Optional[int] = typer.Option(
+        None, "--threads", min=1, help="Torch CPU threads (default: torch's). CPU weights depend on it; the demo's runs use 1."
+    ),
     keep_checkpoints: int = typer.Option(2, "--keep-checkpoints", min=0, help="Epoch checkpoints kept (0: all)."),
     model_arg: List[str] = typer.Option([], "--model-arg", help="Model config override NAME=VALUE (repeat), e.g. temperature=0.1."),
     tensorboard: bool = typer.Option(True, "--tensorboard/--no-tensorboard", help="Write TensorBoard events when installed."),
@@ -73,16 +81,42 @@ def train(
     from gmpp_models.training import train as run
 
     config = TrainConfig(
-        data=str(data), model=model, out=str(out), split=split, holdout_hand=holdout_hand, model_args=_model_args(model_arg),
-        init_encoders=init_encoders, freeze_encoders=freeze_encoders, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed,
-        workers=workers, resume=resume, val_fraction=val_fraction, val_by=val_by, augment=augment, mask_inactive=mask_inactive,
-        precision=precision, device=device, threads=threads, keep_checkpoints=keep_checkpoints, tensorboard=tensorboard,
+        data=str(data),
+        model=model,
+        out=str(out),
+        split=split,
+        holdout_hand=holdout_hand,
+        model_args=_model_args(model_arg),
+        init_encoders=init_encoders,
+        freeze_encoders=freeze_encoders,
+        epochs=epochs,
+        batch_size=batch_size,
+        lr=lr,
+        seed=seed,
+        workers=workers,
+        resume=resume,
+        val_fraction=val_fraction,
+        val_by=val_by,
+        augment=augment,
+        mask_inactive=mask_inactive,
+        precision=precision,
+        device=device,
+        threads=threads,
+        keep_checkpoints=keep_checkpoints,
+        tensorboard=tensorboard,
     )
     config.command = config.command_line()
     main_process = int(os.environ.get("RANK", "0")) == 0
     if main_process:  # one lock per run, taken by rank 0 (the run itself refuses a finished run without --resume)
         claim_output(out, resumable=True)
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"))
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        TextColumn("{task.fields[info]}"),
+    )
     progress = Progress(*columns, console=console, disable=not main_process)
     tasks: dict = {}
     last_epoch = {"done": None}
@@ -91,9 +125,11 @@ def train(
         for reason in summary["skipped_checkpoints"]:
             error_console.print(f"warning: {reason}: resuming from an earlier checkpoint")
         resumed = f", resumed after epoch {summary['resumed_from']}" if summary["resumed_from"] else ""
-        console.print(f"[bold]{summary['model']}[/]: {summary['parameters']:,} parameters ({summary['trainable']:,} trainable); "
-                      f"{summary['train_grasps']} training / {summary['validation_grasps']} validation grasps; {summary['device']} {summary['precision']}, "
-                      f"{summary['processes']} process(es); batch {summary['batch_size']}, lr {summary['lr']:g}{resumed}; TensorBoard: {summary['tensorboard']}")
+        console.print(
+            f"[bold]{summary['model']}[/]: {summary['parameters']:,} parameters ({summary['trainable']:,} trainable); "
+            f"{summary['train_grasps']} training / {summary['validation_grasps']} validation grasps; {summary['device']} {summary['precision']}, "
+            f"{summary['processes']} process(es); batch {summary['batch_size']}, lr {summary['lr']:g}{resumed}; TensorBoard: {summary['tensorboard']}"
+        )
         tasks["epochs"] = progress.add_task("epochs", total=summary["epochs"], completed=summary["resumed_from"] or 0, info="")
         tasks["steps"] = progress.add_task("steps", total=None, info="")
 

@@ -27,10 +27,14 @@ def view(
     assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for the MultiDex hands and objects of .pt and .json files."),
     hand: Optional[str] = typer.Option(None, "--hand", help="Only this hand's grasps (dataset: default the first hand)."),
     object_: Optional[str] = typer.Option(None, "--object", help="Only grasps on this object (dataset: default the hand's first object)."),
-    grasp: Optional[int] = typer.Option(None, "--grasp", help="Only this grasp (0 or more): its row in grasps/<hand> (.h5), record index (.pt) or results index (.json)."),
+    grasp: Optional[int] = typer.Option(
+        None, "--grasp", help="Only this grasp (0 or more): its row in grasps/<hand> (.h5), record index (.pt) or results index (.json)."
+    ),
     save: Optional[Path] = typer.Option(None, "--save", help="Write the recording to FILE.rrd (with --web: and serve it)."),
     web: bool = typer.Option(False, "--web", help="Serve the web viewer on 127.0.0.1 (only) instead of opening the native viewer."),
-    port: Optional[int] = typer.Option(None, "--port", help="With --web: the web viewer's port (default 9090; its data on port + 1). Native viewer: its port (default 9876)."),
+    port: Optional[int] = typer.Option(
+        None, "--port", help="With --web: the web viewer's port (default 9090; its data on port + 1). Native viewer: its port (default 9876)."
+    ),
     headless: bool = typer.Option(False, "--headless", help="Open no viewer: save to --save or <input stem>.rrd (the default without a display)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing --save file (without it an existing one is refused)."),
 ):

@@ -28,8 +28,16 @@ def _architectures() -> list[dict]:
         with torch.device("meta"):  # parameter counts without allocating weights
             model = create_model(name)
         variant = get_variant(name)
-        rows.append({"name": name, "family": variant.family, "size": variant.size, "parameters": model.num_parameters(),
-                     "trainable": model.num_parameters(trainable_only=True), "description": variant.description})
+        rows.append(
+            {
+                "name": name,
+                "family": variant.family,
+                "size": variant.size,
+                "parameters": model.num_parameters(),
+                "trainable": model.num_parameters(trainable_only=True),
+                "description": variant.description,
+            }
+        )
     return rows
 
 
@@ -86,7 +94,9 @@ def show(name: str = typer.Argument(..., help="Zoo entry or registered architect
         return
     console.print(f"[bold]{entry.name}[/] ({entry.model}, {entry.status}): {entry.description}")
     console.print(f"paper: {entry.paper}")
-    console.print(f"data: split {entry.data.get('split')}, hands {', '.join(entry.data.get('hands', []))}, held out {', '.join(entry.data.get('held_out_hands', [])) or 'none'}")
+    console.print(
+        f"data: split {entry.data.get('split')}, hands {', '.join(entry.data.get('hands', []))}, held out {', '.join(entry.data.get('held_out_hands', [])) or 'none'}"
+    )
     console.print(f"      {entry.data.get('dataset', '')}")
     if entry.depends_on:
         console.print(f"needs first: {', '.join(entry.depends_on)}")
@@ -112,9 +122,16 @@ def _show_architecture(name: str, as_json: bool) -> None:
     variant = get_variant(name)
     with torch.device("meta"):
         model = create_model(name)
-    data = {"name": name, "family": variant.family, "size": variant.size, "description": variant.description,
-            "parameters": model.num_parameters(), "trainable": model.num_parameters(trainable_only=True),
-            "config": model.config.to_dict(), "inputs": {k: list(v) for k, v in model.config.input_features().items()}}
+    data = {
+        "name": name,
+        "family": variant.family,
+        "size": variant.size,
+        "description": variant.description,
+        "parameters": model.num_parameters(),
+        "trainable": model.num_parameters(trainable_only=True),
+        "config": model.config.to_dict(),
+        "inputs": {k: list(v) for k, v in model.config.input_features().items()},
+    }
     if as_json:
         print_json(data)
         return

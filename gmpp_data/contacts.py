@@ -87,13 +87,13 @@ def contact_map(hand_points: torch.Tensor, object_points: torch.Tensor, object_n
         rows = slice(first, first + grasps)
         hand, hand_sq = hand_points[rows], (hand_points[rows] ** 2).sum(-1, keepdim=True)  # (b, P, 3), (b, P, 1)
         for start in range(0, count, chunk):
-            points, normals = object_points[rows, start:start + chunk], object_normals[rows, start:start + chunk]
+            points, normals = object_points[rows, start : start + chunk], object_normals[rows, start : start + chunk]
             distance = torch.baddbmm(hand_sq + (points**2).sum(-1)[:, None, :], hand, points.transpose(1, 2), alpha=-2.0)
             distance.clamp_(min=0.0).sqrt_()  # (b, P, c)
             along = torch.baddbmm(-(points * normals).sum(-1)[:, None, :], hand, normals.transpose(1, 2))  # (h - o) . n
             # d exp(2 (1 - along / (d + eps))) = e^2 * d exp(-2 along / (d + eps)); e^2 is applied after the min
             along.div_(distance.add(ALIGN_EPS).mul_(-0.5)).exp_().mul_(distance)
-            aligned[rows, start:start + chunk] = along.amin(dim=1) * math.e**2
+            aligned[rows, start : start + chunk] = along.amin(dim=1) * math.e**2
     close = (aligned < EXACT_BELOW).nonzero(as_tuple=True)
     if len(close[0]):
         aligned[close] = _aligned_exact(hand_points[close[0]], object_points[close], object_normals[close])

@@ -37,9 +37,23 @@ WIDE_START_HANDS = ("proc_tri3", "proc_quad4", "pr2_gripper", "proc_seed1", "pro
 RECIPE = {
     "hands": ["proc_pinch2", "proc_tri3", "proc_quad4", "pr2_gripper", "franka_hand", *TRAINING_HANDS],
     "objects": [
-        "primitive+box_small", "primitive+box_medium", "primitive+can", "primitive+ball", "primitive+small_ball",
-        "primitive+capsule", "primitive+ring", "primitive+cone", "primitive+handle", "primitive+marker", "primitive+bottle",
-        "primitive+book", "primitive+puck", "pybullet+duck", "pybullet+teddy", "pybullet+sphere", "pybullet+cube_small",
+        "primitive+box_small",
+        "primitive+box_medium",
+        "primitive+can",
+        "primitive+ball",
+        "primitive+small_ball",
+        "primitive+capsule",
+        "primitive+ring",
+        "primitive+cone",
+        "primitive+handle",
+        "primitive+marker",
+        "primitive+bottle",
+        "primitive+book",
+        "primitive+puck",
+        "pybullet+duck",
+        "pybullet+teddy",
+        "pybullet+sphere",
+        "pybullet+cube_small",
     ],
     "per_object": 12,
     "protocol": "gendexgrasp",
@@ -63,8 +77,19 @@ def synthesize_recipe_hand(hand: str, out: Path, workers: int = 1, on_object=Non
 
     recipe = {**RECIPE, **RECIPE["by_hand"].get(hand, {})}
     config = SynthesisConfig(restarts=recipe["restarts"], iterations=recipe["iterations"], seed=recipe["seed"], open_fraction=tuple(recipe["open_fraction"]))
-    return synthesize(hand, recipe["objects"], recipe["per_object"], out, config=config, protocol=recipe["protocol"], max_batches=recipe["max_batches"],
-                      physics_seeds=recipe["physics_seeds"], workers=workers, pool=recipe["pool"], on_object=on_object)
+    return synthesize(
+        hand,
+        recipe["objects"],
+        recipe["per_object"],
+        out,
+        config=config,
+        protocol=recipe["protocol"],
+        max_batches=recipe["max_batches"],
+        physics_seeds=recipe["physics_seeds"],
+        workers=workers,
+        pool=recipe["pool"],
+        on_object=on_object,
+    )
 
 
 def rebuild_embedded_grasps(out: Path = EMBEDDED_GRASPS, workers: int = 1, on_object=None, hands: list[str] | None = None) -> dict:
@@ -111,15 +136,25 @@ def export_hand(name: str, out_dir: Path, settings: ExportSettings) -> dict:
     (folder / f"{name}.urdf").write_text(hand.urdf_text)
     np.savez_compressed(
         folder / "rest_pose.npz",
-        rest_q=cloud.rest_q, points=cloud.points, normals=cloud.normals, link_index=cloud.link_index,
-        keypoint_index=cloud.keypoint_index, keypoint_node_index=hand.keypoint_link_index,
+        rest_q=cloud.rest_q,
+        points=cloud.points,
+        normals=cloud.normals,
+        link_index=cloud.link_index,
+        keypoint_index=cloud.keypoint_index,
+        keypoint_node_index=hand.keypoint_link_index,
         keypoints=hand.keypoint_positions(cloud.rest_q)[0].astype(np.float32),
-        node_features=graph.node_features, adjacency=graph.adjacency, node_mask=graph.node_mask,
+        node_features=graph.node_features,
+        adjacency=graph.adjacency,
+        node_mask=graph.node_mask,
     )
     (folder / "config.json").write_text(json.dumps(hand.config.to_dict(), indent=2) + "\n")
     return {
-        "hand": name, "dof": hand.dof, "links": len(hand.link_names), "points": len(cloud.points),
-        "keypoints": len(hand.keypoints), "nodes": graph.num_nodes,
+        "hand": name,
+        "dof": hand.dof,
+        "links": len(hand.link_names),
+        "points": len(cloud.points),
+        "keypoints": len(hand.keypoints),
+        "nodes": graph.num_nodes,
         "extent_cm": float(np.ptp(cloud.points, axis=0).max() * 100),
     }
 
@@ -136,6 +171,10 @@ def export_object(name: str, out_dir: Path, settings: ExportSettings) -> dict:
     write_decomposed_urdf(asset, folder, pieces=pieces)
     (folder / "statistics.json").write_text(json.dumps(stats, indent=2) + "\n")
     return {
-        "object": name, "points": len(points), "volume_cm3": stats["volume"] * 1e6,
-        "watertight": stats["is_watertight"], "pieces": len(pieces), "extent_cm": max(stats["extents"]) * 100,
+        "object": name,
+        "points": len(points),
+        "volume_cm3": stats["volume"] * 1e6,
+        "watertight": stats["is_watertight"],
+        "pieces": len(pieces),
+        "extent_cm": max(stats["extents"]) * 100,
     }

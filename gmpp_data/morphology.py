@@ -33,12 +33,23 @@ from gmpp_data.hands.hand import Hand
 
 S_M = 32
 FEATURE_NAMES = (
-    "offset_x", "offset_y", "offset_z",
-    "centre_x", "centre_y", "centre_z",
-    "size_x", "size_y", "size_z",
-    "axis_x", "axis_y", "axis_z",
-    "limit_lower", "limit_upper",
-    "origin_x", "origin_y", "origin_z",
+    "offset_x",
+    "offset_y",
+    "offset_z",
+    "centre_x",
+    "centre_y",
+    "centre_z",
+    "size_x",
+    "size_y",
+    "size_z",
+    "axis_x",
+    "axis_y",
+    "axis_z",
+    "limit_lower",
+    "limit_upper",
+    "origin_x",
+    "origin_y",
+    "origin_z",
 )
 FEATURE_SETS = {
     "full": FEATURE_NAMES[0:9],
@@ -96,7 +107,9 @@ def morphology_graph(hand: Hand, rest_pose: str | None = None, max_nodes: int = 
         raise GmppError(f"unknown root offset rule '{root_offset}' (use {', '.join(ROOT_OFFSET_RULES)})")
     links = hand.link_names
     if len(links) > max_nodes:
-        raise GmppError(f"hand '{hand.name}' has {len(links)} links, more than the {max_nodes} morphology nodes (S_M); raise S_M or cut the URDF with root_link")
+        raise GmppError(
+            f"hand '{hand.name}' has {len(links)} links, more than the {max_nodes} morphology nodes (S_M); raise S_M or cut the URDF with root_link"
+        )
     transforms = hand.link_transforms(hand.rest_q(rest_pose))[0]
     posed = hand.posed_link_meshes(hand.rest_q(rest_pose))
     features = np.zeros((max_nodes, len(FEATURE_NAMES)), dtype=np.float64)

@@ -58,8 +58,9 @@ class GraspSet:
         from gmpp_data.hands.catalog import hand_reference
 
         info = self.info if isinstance(self.info, dict) else {}
-        return {name: hand_reference(name, info.get(name) if isinstance(info.get(name), dict) else None, self.source)
-                for name in dict.fromkeys(self.hand_names)}
+        return {
+            name: hand_reference(name, info.get(name) if isinstance(info.get(name), dict) else None, self.source) for name in dict.fromkeys(self.hand_names)
+        }
 
     def for_hand(self, hand: str) -> tuple[np.ndarray, list[str], np.ndarray]:
         """(q (G_h, 9 + DoF), object names, record indices) of one hand's grasps."""
@@ -84,7 +85,10 @@ def load_pt(path: Path):
 
 
 def read_multidex(
-    path: Path, q_dims: Mapping[str, int] | None = None, objects: Iterable[str] | None = None, hands: Iterable[str] | None = None,
+    path: Path,
+    q_dims: Mapping[str, int] | None = None,
+    objects: Iterable[str] | None = None,
+    hands: Iterable[str] | None = None,
     data=None,
 ) -> GraspSet:
     """Read a MultiDex ``.pt`` (or a contact-map dataset) and validate every record.
@@ -173,8 +177,9 @@ def _check_record(record, q_dims, known_objects) -> str | None:
     return None
 
 
-def write_multidex(path: Path, q: Iterable, object_names: Iterable[str], hand_names: Iterable[str], info: dict | None = None,
-                   hand_records: Mapping[str, dict] | None = None) -> Path:
+def write_multidex(
+    path: Path, q: Iterable, object_names: Iterable[str], hand_names: Iterable[str], info: dict | None = None, hand_records: Mapping[str, dict] | None = None
+) -> Path:
     """Write grasps in MultiDex format (q as float32 tensors, like the released files), atomically.
 
     `info` defaults to GenDexGrasp's per-hand statistics: {hand: {robot_name, num_total, num_per_object}}.

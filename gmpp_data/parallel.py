@@ -54,7 +54,7 @@ def check_address(address: str) -> str:
 
 
 def _host_port(address: str) -> tuple[str, int | None]:
-    rest = address[len("ray://"):] if address.startswith("ray://") else address
+    rest = address[len("ray://") :] if address.startswith("ray://") else address
     host, _, port = rest.rpartition(":")
     host = host.strip("[]")
     return host, int(port) if port.isdigit() and 0 < int(port) < 65536 else None
@@ -77,8 +77,7 @@ def connect(address: str):
         ray.shutdown()
     env = {key: value for key, value in os.environ.items() if key.startswith("GMPP_")}
     try:
-        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False,
-                 runtime_env={"env_vars": env} if env else None)
+        ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False, runtime_env={"env_vars": env} if env else None)
     except (ConnectionError, RuntimeError, ValueError, TimeoutError, ImportError) as error:  # ray:// needs ray[client]
         raise ClusterError(f"cannot connect to the Ray cluster at {address}: {_first_line(error)}") from None
     _CONNECTED = address
@@ -108,8 +107,7 @@ def _check_reachable(address: str) -> None:
     except OSError as error:
         reason = error.strerror or type(error).__name__
         where = address if target == address else f"{address} ({target})"
-        raise ClusterError(f"cannot reach the Ray cluster at {where}: {reason}; start one with "
-                           f"'ray start --head' or check --ray") from None
+        raise ClusterError(f"cannot reach the Ray cluster at {where}: {reason}; start one with 'ray start --head' or check --ray") from None
 
 
 def _latest_local_cluster() -> str | None:
@@ -132,8 +130,15 @@ def _first_line(error: BaseException) -> str:
     return lines[0] if lines else type(error).__name__
 
 
-def pmap(function: Callable, arguments: Iterable[tuple], workers: int = 1, ray: str | None = None,
-         initializer: Callable | None = None, initargs: tuple = (), context=None) -> Iterator[tuple[int, object]]:
+def pmap(
+    function: Callable,
+    arguments: Iterable[tuple],
+    workers: int = 1,
+    ray: str | None = None,
+    initializer: Callable | None = None,
+    initargs: tuple = (),
+    context=None,
+) -> Iterator[tuple[int, object]]:
     """(index, function(*arguments[index])) for every argument tuple, as the tasks finish.
 
     ray: a cluster address (`connect`): one Ray task per tuple, one CPU each, `workers` ignored. Else
@@ -204,8 +209,7 @@ def _process_map(function, arguments, workers, initializer, initargs, context):
     from multiprocessing import get_context
 
     initializer, initargs = worker_initializer(initializer, initargs)
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), mp_context=context or get_context("spawn"),
-                               initializer=initializer, initargs=initargs)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(arguments)), mp_context=context or get_context("spawn"), initializer=initializer, initargs=initargs)
     errors = []
     try:
         futures = {pool.submit(function, *args): index for index, args in enumerate(arguments)}
@@ -267,8 +271,15 @@ def _ray_map(function, arguments, address, initializer, initargs):
                 except (RayError, ConnectionError) as error:
                     if isinstance(error, TaskCancelledError):
                         raise
-                    errors.append((index, ClusterError(f"the Ray cluster lost task {index + 1} of {len(arguments)} "
-                                                       f"({type(error).__name__}: {_first_line(error)}); finished work is kept, run again to resume")))
+                    errors.append(
+                        (
+                            index,
+                            ClusterError(
+                                f"the Ray cluster lost task {index + 1} of {len(arguments)} "
+                                f"({type(error).__name__}: {_first_line(error)}); finished work is kept, run again to resume"
+                            ),
+                        )
+                    )
                     continue
                 yield index, result
     finally:  # the caller stopped early (an interrupt, or an error of its own): stop what is still running

@@ -25,18 +25,63 @@ REALHAND_HANDS = ("ezgripper", "barrett", "robotiq_3finger", "allegro", "shadowh
 # GenDexGrasp's MultiDex object list (MultiDex/robot_object_names.json), in its order. The banana and
 # stanford_bunny meshes are not in GenDexGrasp's data release, so a rebuild skips what the assets folder lacks.
 MULTIDEX_OBJECTS = (
-    "contactdb+alarm_clock", "contactdb+banana", "contactdb+binoculars", "contactdb+cell_phone", "contactdb+cube_large",
-    "contactdb+cube_medium", "contactdb+cube_small", "contactdb+cylinder_large", "contactdb+cylinder_small",
-    "contactdb+elephant", "contactdb+flashlight", "contactdb+hammer", "contactdb+light_bulb", "contactdb+mouse",
-    "contactdb+piggy_bank", "contactdb+ps_controller", "contactdb+pyramid_large", "contactdb+pyramid_medium",
-    "contactdb+pyramid_small", "contactdb+stanford_bunny", "contactdb+stapler", "contactdb+toothpaste",
-    "contactdb+torus_large", "contactdb+torus_medium", "contactdb+torus_small", "contactdb+train",
-    "ycb+bleach_cleanser", "ycb+cracker_box", "ycb+foam_brick", "ycb+gelatin_box", "ycb+hammer", "ycb+lemon",
-    "ycb+master_chef_can", "ycb+mini_soccer_ball", "ycb+mustard_bottle", "ycb+orange", "ycb+peach",
-    "ycb+pitcher_base", "ycb+plum", "ycb+power_drill", "ycb+pudding_box", "ycb+rubiks_cube", "ycb+sponge",
-    "ycb+strawberry", "ycb+sugar_box", "ycb+toy_airplane", "ycb+tuna_fish_can", "ycb+wood_block",
-    "contactdb+apple", "contactdb+camera", "contactdb+cylinder_medium", "contactdb+rubber_duck",
-    "contactdb+door_knob", "contactdb+water_bottle", "ycb+baseball", "ycb+pear", "ycb+potted_meat_can",
+    "contactdb+alarm_clock",
+    "contactdb+banana",
+    "contactdb+binoculars",
+    "contactdb+cell_phone",
+    "contactdb+cube_large",
+    "contactdb+cube_medium",
+    "contactdb+cube_small",
+    "contactdb+cylinder_large",
+    "contactdb+cylinder_small",
+    "contactdb+elephant",
+    "contactdb+flashlight",
+    "contactdb+hammer",
+    "contactdb+light_bulb",
+    "contactdb+mouse",
+    "contactdb+piggy_bank",
+    "contactdb+ps_controller",
+    "contactdb+pyramid_large",
+    "contactdb+pyramid_medium",
+    "contactdb+pyramid_small",
+    "contactdb+stanford_bunny",
+    "contactdb+stapler",
+    "contactdb+toothpaste",
+    "contactdb+torus_large",
+    "contactdb+torus_medium",
+    "contactdb+torus_small",
+    "contactdb+train",
+    "ycb+bleach_cleanser",
+    "ycb+cracker_box",
+    "ycb+foam_brick",
+    "ycb+gelatin_box",
+    "ycb+hammer",
+    "ycb+lemon",
+    "ycb+master_chef_can",
+    "ycb+mini_soccer_ball",
+    "ycb+mustard_bottle",
+    "ycb+orange",
+    "ycb+peach",
+    "ycb+pitcher_base",
+    "ycb+plum",
+    "ycb+power_drill",
+    "ycb+pudding_box",
+    "ycb+rubiks_cube",
+    "ycb+sponge",
+    "ycb+strawberry",
+    "ycb+sugar_box",
+    "ycb+toy_airplane",
+    "ycb+tuna_fish_can",
+    "ycb+wood_block",
+    "contactdb+apple",
+    "contactdb+camera",
+    "contactdb+cylinder_medium",
+    "contactdb+rubber_duck",
+    "contactdb+door_knob",
+    "contactdb+water_bottle",
+    "ycb+baseball",
+    "ycb+pear",
+    "ycb+potted_meat_can",
     "ycb+tomato_soup_can",
 )
 
@@ -73,12 +118,26 @@ def synthesize_realhand(hand: str, assets: Path, out: Path = REALHAND_GRASPS, wo
     objects, _ = available_objects(assets)
     r = RECIPE
     config = SynthesisConfig(restarts=r["restarts"], iterations=r["iterations"], seed=r["seed"], open_fraction=tuple(r["open_fraction"]))
-    return synthesize(hand, objects, r["per_object"], out, assets=assets, config=config, protocol=r["protocol"], max_batches=r["max_batches"],
-                      physics_seeds=r["physics_seeds"], workers=workers, pool=r["pool"], give_up=r["give_up"], on_object=on_object)
+    return synthesize(
+        hand,
+        objects,
+        r["per_object"],
+        out,
+        assets=assets,
+        config=config,
+        protocol=r["protocol"],
+        max_batches=r["max_batches"],
+        physics_seeds=r["physics_seeds"],
+        workers=workers,
+        pool=r["pool"],
+        give_up=r["give_up"],
+        on_object=on_object,
+    )
 
 
-def rebuild_realhand(assets: Path, out: Path = REALHAND_GRASPS, workers: int = 1, hands: list[str] | None = None, on_object=None,
-                     resimulate_per_pair: int = 3, on_result=None) -> dict:
+def rebuild_realhand(
+    assets: Path, out: Path = REALHAND_GRASPS, workers: int = 1, hands: list[str] | None = None, on_object=None, resimulate_per_pair: int = 3, on_result=None
+) -> dict:
     """Synthesize every hand of the recipe (or `hands`), re-simulate a sample of each (`resimulate`), and write
     `recipe.json` and the card (CARD.md) beside `out` with every hand done so far (a hand not rebuilt keeps
     its earlier summary)."""
@@ -128,8 +187,7 @@ def sample_rows(objects: list[str], per_pair: int, seed: int) -> list[int]:
     return sorted(rows)
 
 
-def resimulate(hand: str, assets: Path, out: Path = REALHAND_GRASPS, per_pair: int = 3, seed: int = 12345, workers: int = 1,
-               on_result=None) -> dict:
+def resimulate(hand: str, assets: Path, out: Path = REALHAND_GRASPS, per_pair: int = 3, seed: int = 12345, workers: int = 1, on_result=None) -> dict:
     """Re-simulate a seeded sample of one hand's shipped grasps under the recipe's protocol and `seed` (not one
     the filter used: its seeds are per-batch hashes), and return the pass rate with its 95 % Wilson interval
     and the mean start-pose penetration."""
@@ -144,9 +202,17 @@ def resimulate(hand: str, assets: Path, out: Path = REALHAND_GRASPS, per_pair: i
     passed = sum(r["success"] for r in records)
     low, high = wilson_interval(passed, len(records))
     depths = [r["penetration"]["depth"] for r in records if "penetration" in r]
-    return {"seed": seed, "per_pair": per_pair, "grasps": len(records), "passed": passed, "rate": passed / len(records) if records else None,
-            "interval": [low, high], "mean_penetration_m": float(np.mean(depths)) if depths else None,
-            "rows": rows, "success": [bool(r["success"]) for r in records]}
+    return {
+        "seed": seed,
+        "per_pair": per_pair,
+        "grasps": len(records),
+        "passed": passed,
+        "rate": passed / len(records) if records else None,
+        "interval": [low, high],
+        "mean_penetration_m": float(np.mean(depths)) if depths else None,
+        "rows": rows,
+        "success": [bool(r["success"]) for r in records],
+    }
 
 
 def shortfall_reason(summary: dict, name: str) -> str:
@@ -166,16 +232,27 @@ def write_card(record: dict, path: Path = REALHAND_DATA / "CARD.md") -> str:
     CPU minutes, re-simulation, penetration, diversity, the pairs under the count with their measured reason,
     and the licence note. Written by `gmpp rebuild realhand`; nothing in it is typed by hand."""
     r, hands = record["recipe"], record["hands"]
-    lines = ["# gmpp's own MultiDex: real-hand grasps (dataset card)", "",
-             "Physics-filtered grasps of the five MultiDex hands on the MultiDex objects present in GenDexGrasp's data release,",
-             "made by `gmpp rebuild realhand --assets DATA` (gmpp_data/realhand.py). Files: `MultiDex/<hand>/<hand>.pt`",
-             "(GenDexGrasp's format, q in the object frame) and `MultiDex/<hand>/parts/<object>.npz` (one per pair, so a",
-             "rebuild resumes per pair). This card is generated from `recipe.json`.", "",
-             "## Recipe", "", "```json", json.dumps(r, indent=2, sort_keys=True), "```", "",
-             f"Objects: {len(record.get('objects', []))} present; missing from the data release: {', '.join(record.get('missing_objects', [])) or 'none'}.", "",
-             "## Per hand", "",
-             "| hand | kept | objects with >= %d | tried | CPU min | re-simulation pass [95 %% interval] | penetration | joint diversity |" % r["per_object"],
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "# gmpp's own MultiDex: real-hand grasps (dataset card)",
+        "",
+        "Physics-filtered grasps of the five MultiDex hands on the MultiDex objects present in GenDexGrasp's data release,",
+        "made by `gmpp rebuild realhand --assets DATA` (gmpp_data/realhand.py). Files: `MultiDex/<hand>/<hand>.pt`",
+        "(GenDexGrasp's format, q in the object frame) and `MultiDex/<hand>/parts/<object>.npz` (one per pair, so a",
+        "rebuild resumes per pair). This card is generated from `recipe.json`.",
+        "",
+        "## Recipe",
+        "",
+        "```json",
+        json.dumps(r, indent=2, sort_keys=True),
+        "```",
+        "",
+        f"Objects: {len(record.get('objects', []))} present; missing from the data release: {', '.join(record.get('missing_objects', [])) or 'none'}.",
+        "",
+        "## Per hand",
+        "",
+        "| hand | kept | objects with >= %d | tried | CPU min | re-simulation pass [95 %% interval] | penetration | joint diversity |" % r["per_object"],
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for hand in r["hands"]:
         s = hands.get(hand)
         if s is None:
@@ -183,20 +260,36 @@ def write_card(record: dict, path: Path = REALHAND_DATA / "CARD.md") -> str:
             continue
         full = sum(1 for v in s["objects"].values() if v >= r["per_object"])
         check = s.get("resimulation")
-        resim = "not run" if not check else f"{100 * check['rate']:.1f} % [{100 * check['interval'][0]:.1f}, {100 * check['interval'][1]:.1f}] (n={check['grasps']}, seed {check['seed']})"
+        resim = (
+            "not run"
+            if not check
+            else f"{100 * check['rate']:.1f} % [{100 * check['interval'][0]:.1f}, {100 * check['interval'][1]:.1f}] (n={check['grasps']}, seed {check['seed']})"
+        )
         depth = "" if not check or check["mean_penetration_m"] is None else f"{1000 * check['mean_penetration_m']:.2f} mm"
-        lines.append(f"| {hand} | {s['kept']} | {full} of {len(s['objects'])} | {s['tried']} | {s['cpu_seconds'] / 60:.1f} | {resim} | {depth} | {s['joint_diversity']:.3f} rad |")
-    lines += ["", "Penetration is the mean start-pose depth of the re-simulated sample in the simulator's check; joint diversity",
-              "is the mean over joints of the per-joint standard deviation of the hand's kept grasps.", "",
-              f"## Pairs under {r['per_object']} grasps, with the measured reason", ""]
+        lines.append(
+            f"| {hand} | {s['kept']} | {full} of {len(s['objects'])} | {s['tried']} | {s['cpu_seconds'] / 60:.1f} | {resim} | {depth} | {s['joint_diversity']:.3f} rad |"
+        )
+    lines += [
+        "",
+        "Penetration is the mean start-pose depth of the re-simulated sample in the simulator's check; joint diversity",
+        "is the mean over joints of the per-joint standard deviation of the hand's kept grasps.",
+        "",
+        f"## Pairs under {r['per_object']} grasps, with the measured reason",
+        "",
+    ]
     short = [(hand, name, kept) for hand in r["hands"] if hand in hands for name, kept in hands[hand]["objects"].items() if kept < r["per_object"]]
     if not short:
         lines.append("None.")
     else:
         lines += ["| hand | object | kept | reason |", "|---|---|---|---|"]
         lines += [f"| {hand} | {name} | {kept} | {shortfall_reason(hands[hand], name)} |" for hand, name, kept in short]
-    lines += ["", "## Grasps per object", "", "| object | " + " | ".join(h for h in r["hands"] if h in hands) + " |",
-              "|---|" + "---|" * len([h for h in r["hands"] if h in hands])]
+    lines += [
+        "",
+        "## Grasps per object",
+        "",
+        "| object | " + " | ".join(h for h in r["hands"] if h in hands) + " |",
+        "|---|" + "---|" * len([h for h in r["hands"] if h in hands]),
+    ]
     for name in record.get("objects", []):
         lines.append(f"| {name} | " + " | ".join(str(hands[h]["objects"].get(name, 0)) for h in r["hands"] if h in hands) + " |")
     lines += ["", "## Licence", "", LICENCE_NOTE, ""]

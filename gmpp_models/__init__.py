@@ -13,13 +13,21 @@ Names are imported on first use, so listing models needs no torch.
 import importlib
 
 _LAZY = {
-    "create_model": "registry", "list_models": "registry", "is_model": "registry", "model_config": "registry",
+    "create_model": "registry",
+    "list_models": "registry",
+    "is_model": "registry",
+    "model_config": "registry",
     "get_variant": "registry",
-    "from_pretrained": "pretrained", "save_pretrained": "pretrained", "load_pretrained_config": "pretrained",
+    "from_pretrained": "pretrained",
+    "save_pretrained": "pretrained",
+    "load_pretrained_config": "pretrained",
     "check_dataset_compatible": "pretrained",
-    "GraspModel": "modeling", "Encoding": "modeling", "ContactPrediction": "modeling",
+    "GraspModel": "modeling",
+    "Encoding": "modeling",
+    "ContactPrediction": "modeling",
     "GraspModelConfig": "configuration",
-    "list_zoo": "zoo", "get_zoo_entry": "zoo",
+    "list_zoo": "zoo",
+    "get_zoo_entry": "zoo",
 }
 
 __all__ = [*_LAZY]

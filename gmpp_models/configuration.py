@@ -129,9 +129,12 @@ class GraspModelConfig:
         """Batch entries the model reads, with their shapes (B is the batch; S_O, S_G, k come from the data)."""
         n = self.num_keypoints
         features = {
-            "object_points": ("B", "S_O", 3), "object_knn": ("B", "S_O", "k"),
-            "gripper_points": ("B", "S_G", 3), "gripper_knn": ("B", "S_G", "k"),
-            "keypoint_point_index": ("B", n), "top_contact_points": ("B", n, 3),
+            "object_points": ("B", "S_O", 3),
+            "object_knn": ("B", "S_O", "k"),
+            "gripper_points": ("B", "S_G", 3),
+            "gripper_knn": ("B", "S_G", "k"),
+            "keypoint_point_index": ("B", n),
+            "top_contact_points": ("B", n, 3),
         }
         if self.ar_geometry:
             features.update({"object_normals": ("B", "S_O", 3), "top_contact": ("B", n)})
@@ -180,4 +183,3 @@ class GraspModelConfig:
         if unknown:
             raise ConfigError(f"{type(self).__name__}: unknown field(s) {', '.join(unknown)}")
         return dataclasses.replace(self, **changes)
-

@@ -42,8 +42,7 @@ class LossTerms:
     ar_count: torch.Tensor
 
 
-def loss_terms(outputs: dict, batch: dict, contact_pos_weight: float = 500.0, ar_pos_weight: float = 200.0,
-               mask_inactive: bool = False) -> LossTerms:
+def loss_terms(outputs: dict, batch: dict, contact_pos_weight: float = 500.0, ar_pos_weight: float = 200.0, mask_inactive: bool = False) -> LossTerms:
     """BCE sums and counts of the contact map and the AR heads (computed in float32)."""
     contact_logits = outputs["contact_logits"].float()
     ar_logits = outputs["ar_logits"].float()
@@ -63,16 +62,24 @@ def loss_terms(outputs: dict, batch: dict, contact_pos_weight: float = 500.0, ar
     return LossTerms(contact.sum(), contact_count, ar.sum(), ar_count)
 
 
-def combine(terms: LossTerms, contact_count: torch.Tensor, ar_count: torch.Tensor, contact_weight: float = 0.5,
-            ar_weight: float = 0.5) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def combine(
+    terms: LossTerms, contact_count: torch.Tensor, ar_count: torch.Tensor, contact_weight: float = 0.5, ar_weight: float = 0.5
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(total, L_dist, L_match) given the entry counts to divide by (local, or summed over processes)."""
     contact = terms.contact_sum / contact_count.clamp_min(1.0)
     ar = terms.ar_sum / ar_count.clamp_min(1.0)
     return contact_weight * contact + ar_weight * ar, contact, ar
 
 
-def geomatch_loss(outputs: dict, batch: dict, contact_pos_weight: float = 500.0, ar_pos_weight: float = 200.0,
-                  mask_inactive: bool = False, contact_weight: float = 0.5, ar_weight: float = 0.5) -> torch.Tensor:
+def geomatch_loss(
+    outputs: dict,
+    batch: dict,
+    contact_pos_weight: float = 500.0,
+    ar_pos_weight: float = 200.0,
+    mask_inactive: bool = False,
+    contact_weight: float = 0.5,
+    ar_weight: float = 0.5,
+) -> torch.Tensor:
     """The total loss of one batch in one process (the reference's `calc_loss`)."""
     terms = loss_terms(outputs, batch, contact_pos_weight, ar_pos_weight, mask_inactive)
     return combine(terms, terms.contact_count, terms.ar_count, contact_weight, ar_weight)[0]
@@ -92,7 +99,10 @@ def ranking_counts(outputs: dict, batch: dict) -> dict[str, torch.Tensor]:
     contact_hit = (contact_index == contact_best.unsqueeze(-1)).any(-1) & active
     ar_hit = (contact_index[:, 1:] == ar_best.unsqueeze(-1)).any(-1) & active[:, 1:]
     return {
-        "contact_top1_kp0": contact_hit[:, 0].sum().float(), "contact_top1_kp0_total": active[:, 0].sum().float(),
-        "contact_top1": contact_hit.sum().float(), "contact_top1_total": active.sum().float(),
-        "ar_top1": ar_hit.sum().float(), "ar_top1_total": active[:, 1:].sum().float(),
+        "contact_top1_kp0": contact_hit[:, 0].sum().float(),
+        "contact_top1_kp0_total": active[:, 0].sum().float(),
+        "contact_top1": contact_hit.sum().float(),
+        "contact_top1_total": active.sum().float(),
+        "ar_top1": ar_hit.sum().float(),
+        "ar_top1_total": active[:, 1:].sum().float(),
     }

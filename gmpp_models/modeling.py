@@ -163,8 +163,15 @@ class GraspModel(PretrainedMixin, nn.Module):
         }
 
     @torch.no_grad()
-    def predict_contacts(self, batch: dict, ranks: Sequence[int] = (0,), sample: bool = False, temperature: float = 1.0,
-                         generator: torch.Generator | None = None, patch: int = PATCH_SIZE) -> ContactPrediction:
+    def predict_contacts(
+        self,
+        batch: dict,
+        ranks: Sequence[int] = (0,),
+        sample: bool = False,
+        temperature: float = 1.0,
+        generator: torch.Generator | None = None,
+        patch: int = PATCH_SIZE,
+    ) -> ContactPrediction:
         """Decode contacts autoregressively (no teacher forcing).
 
         Args:
@@ -222,8 +229,9 @@ class GraspModel(PretrainedMixin, nn.Module):
         active[:, 0] = True
         shape = (batch_size, seeds, num_keypoints)
         positions = gather_rows(repeat(batch["object_points"]), index)  # in the batch's units (m)
-        return ContactPrediction(index.view(shape), positions.view(*shape, 3), probability.view(shape), activity.view(shape),
-                                 active.view(shape), torch.sigmoid(logits))
+        return ContactPrediction(
+            index.view(shape), positions.view(*shape, 3), probability.view(shape), activity.view(shape), active.view(shape), torch.sigmoid(logits)
+        )
 
     # ------------------------------------------------------------------ parameters
     def num_parameters(self, trainable_only: bool = False) -> int:

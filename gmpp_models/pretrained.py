@@ -45,14 +45,16 @@ def gmpp_version() -> str:
     return gmpp_data.__version__
 
 
-def checkpoint_metadata(model, data: dict | None = None, training: dict | None = None, metrics: dict | None = None,
-                        encoder_init: dict | None = None) -> dict:
+def checkpoint_metadata(model, data: dict | None = None, training: dict | None = None, metrics: dict | None = None, encoder_init: dict | None = None) -> dict:
     """The config.json content for `model` (arguments left None fall back to what the model carries)."""
     data = data if data is not None else getattr(model, "data", None)
     return {
-        "format": FORMAT_NAME, "format_version": FORMAT_VERSION,
-        "type": model.config.model_type, "variant": getattr(model, "variant", None),
-        "gmpp_version": gmpp_version(), "dataset_schema_version": (data or {}).get("schema_version", SCHEMA_VERSION),
+        "format": FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "type": model.config.model_type,
+        "variant": getattr(model, "variant", None),
+        "gmpp_version": gmpp_version(),
+        "dataset_schema_version": (data or {}).get("schema_version", SCHEMA_VERSION),
         "config": model.config.to_dict(),
         "data": data,
         "training": training if training is not None else getattr(model, "training_info", None),
@@ -61,8 +63,9 @@ def checkpoint_metadata(model, data: dict | None = None, training: dict | None =
     }
 
 
-def save_pretrained(model, directory: Path, data: dict | None = None, training: dict | None = None,
-                    metrics: dict | None = None, encoder_init: dict | None = None) -> Path:
+def save_pretrained(
+    model, directory: Path, data: dict | None = None, training: dict | None = None, metrics: dict | None = None, encoder_init: dict | None = None
+) -> Path:
     """Write the checkpoint folder atomically (a complete folder or none) and return its path."""
     directory = Path(directory)
     meta = checkpoint_metadata(model, data, training, metrics, encoder_init)
@@ -142,13 +145,16 @@ def from_pretrained(path, map_location: str | torch.device = "cpu"):
         raise GmppError(f"{weights_file}: not a readable safetensors file ({first_line(error, 120)})") from None
     broken = [key for key, tensor in state.items() if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())]
     if broken:
-        raise GmppError(f"{weights_file}: {len(broken)} tensor(s) hold NaN or infinite values ({', '.join(broken[:3])}{' ...' if len(broken) > 3 else ''}): refused")
+        raise GmppError(
+            f"{weights_file}: {len(broken)} tensor(s) hold NaN or infinite values ({', '.join(broken[:3])}{' ...' if len(broken) > 3 else ''}): refused"
+        )
     model = create_model(config)
     expected = model.state_dict()
     missing, unexpected = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
     if missing or unexpected:
-        parts = ([f"missing {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"] if missing else []) + \
-                ([f"unexpected {', '.join(unexpected[:4])}{' ...' if len(unexpected) > 4 else ''}"] if unexpected else [])
+        parts = ([f"missing {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"] if missing else []) + (
+            [f"unexpected {', '.join(unexpected[:4])}{' ...' if len(unexpected) > 4 else ''}"] if unexpected else []
+        )
         raise GmppError(f"{weights_file}: tensors do not match the {meta['type']} config ({'; '.join(parts)})")
     for key, value in expected.items():
         if state[key].shape != value.shape:

@@ -72,8 +72,10 @@ def register_variant(name: str, family: str, description: str, **args) -> None:
         raise ValueError(f"register family '{family}' before its variants")
     known = {f for f in _FAMILIES[family].config_class.__dataclass_fields__}
     small = {k: v for k, v in SMALL_SIZE.items() if k in known}
-    for variant in (Variant(name, family, description, dict(args), "paper"),
-                    Variant(f"{name}_small", family, f"{description} (CPU size)", {**args, **small}, "small")):
+    for variant in (
+        Variant(name, family, description, dict(args), "paper"),
+        Variant(f"{name}_small", family, f"{description} (CPU size)", {**args, **small}, "small"),
+    ):
         if variant.name in _VARIANTS:
             raise ValueError(f"model '{variant.name}' registered twice")
         _VARIANTS[variant.name] = variant
@@ -82,8 +84,9 @@ def register_variant(name: str, family: str, description: str, **args) -> None:
 def list_models(filter: str = "*", family: str | None = None, size: str | None = None) -> list[str]:
     """Registered model names matching a shell-style pattern (and optionally a family / size), sorted."""
     _ensure_loaded()
-    return sorted(name for name, v in _VARIANTS.items()
-                  if fnmatch.fnmatch(name, filter) and (family is None or v.family == family) and (size is None or v.size == size))
+    return sorted(
+        name for name, v in _VARIANTS.items() if fnmatch.fnmatch(name, filter) and (family is None or v.family == family) and (size is None or v.size == size)
+    )
 
 
 def is_model(name: str) -> bool:

@@ -91,7 +91,9 @@ def load_entry(path: Path) -> ZooEntry:
     known = {f.name for f in fields(ZooEntry)}
     missing, unknown = [k for k in REQUIRED if k not in raw], sorted(set(raw) - known)
     if missing or unknown:
-        raise GmppError(f"{path}: {'missing ' + ', '.join(missing) if missing else ''}{'; ' if missing and unknown else ''}{'unknown ' + ', '.join(unknown) if unknown else ''}")
+        raise GmppError(
+            f"{path}: {'missing ' + ', '.join(missing) if missing else ''}{'; ' if missing and unknown else ''}{'unknown ' + ', '.join(unknown) if unknown else ''}"
+        )
     if raw["name"] != path.stem:
         raise GmppError(f"{path}: name '{raw['name']}' differs from the file name")
     if not is_model(raw["model"]):

@@ -25,9 +25,18 @@ def _knn(points: np.ndarray, k: int) -> np.ndarray:
     return cKDTree(points).query(points, k + 1)[1][:, 1:]
 
 
-def synthetic_batch(batch_size: int = 2, object_points: int = OBJECT_POINTS, gripper_points: int = GRIPPER_POINTS, knn: int = 8,
-                    num_keypoints: int = 6, node_counts: Sequence[int] | None = None, feature_dim: int = 9,
-                    max_nodes: int = 32, patch: int = 20, seed: int = 0) -> dict:
+def synthetic_batch(
+    batch_size: int = 2,
+    object_points: int = OBJECT_POINTS,
+    gripper_points: int = GRIPPER_POINTS,
+    knn: int = 8,
+    num_keypoints: int = 6,
+    node_counts: Sequence[int] | None = None,
+    feature_dim: int = 9,
+    max_nodes: int = 32,
+    patch: int = 20,
+    seed: int = 0,
+) -> dict:
     """A batch like `collate_grasps` returns (the tensors models read, plus labels).
 
     Args:
@@ -39,8 +48,22 @@ def synthetic_batch(batch_size: int = 2, object_points: int = OBJECT_POINTS, gri
     counts = list(node_counts) if node_counts is not None else [(5, 13, 10)[i % 3] for i in range(batch_size)]
     if len(counts) != batch_size or min(counts) < 1 or max(counts) > max_nodes:
         raise ValueError(f"node_counts must give 1..{max_nodes} nodes for each of the {batch_size} samples, got {counts}")
-    keys = ("object_points", "object_normals", "object_knn", "gripper_points", "gripper_knn", "keypoint_point_index", "keypoint_node_index",
-            "node_features", "adjacency", "node_mask", "contact_index", "contact_active", "top_contact", "top_contact_points")
+    keys = (
+        "object_points",
+        "object_normals",
+        "object_knn",
+        "gripper_points",
+        "gripper_knn",
+        "keypoint_point_index",
+        "keypoint_node_index",
+        "node_features",
+        "adjacency",
+        "node_mask",
+        "contact_index",
+        "contact_active",
+        "top_contact",
+        "top_contact_points",
+    )
     out: dict[str, list] = {key: [] for key in keys}
     for count in counts:
         obj = _cloud(rng, object_points, 0.05)

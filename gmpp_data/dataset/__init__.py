@@ -12,9 +12,13 @@ import importlib
 from gmpp_data.dataset.schema import SCHEMA_VERSION
 
 _LAZY = {
-    "PreprocessConfig": "config", "preprocess": "build",
-    "dataset_info": "inspect", "open_dataset": "inspect", "validate_dataset": "inspect",
-    "GraspDataset": "torch_dataset", "collate_grasps": "torch_dataset",
+    "PreprocessConfig": "config",
+    "preprocess": "build",
+    "dataset_info": "inspect",
+    "open_dataset": "inspect",
+    "validate_dataset": "inspect",
+    "GraspDataset": "torch_dataset",
+    "collate_grasps": "torch_dataset",
 }
 
 __all__ = ["SCHEMA_VERSION", *_LAZY]

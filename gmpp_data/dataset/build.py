@@ -85,7 +85,7 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
             group = file[f"grasps/{task.hand}"]
             stop = task.start + len(task.q)
             for key, value in result.items():
-                group[key][task.start:stop] = value
+                group[key][task.start : stop] = value
             group.attrs["rows_done"] = stop
             file.flush()
             if on_chunk:
@@ -101,6 +101,7 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
         file.close()
     os.replace(partial, out)
     return {"out": str(out), "hands": {e.hand.name: len(e.q) for e in grasps}, "objects": len(object_names), "grasps": total, "resumed_rows": done, **report}
+
 
 def _load_objects(names: list[str], assets: Path | None, config: PreprocessConfig, workers: int) -> list[ObjectData]:
     if workers <= 1 or len(names) <= 1:
@@ -126,6 +127,7 @@ def _fingerprint(files: list[Path], grasps: list[HandGrasps], object_names: list
     digest.update(gmpp_data.__version__.encode())
     return digest.hexdigest()
 
+
 def _provenance(files: list[Path], grasps: list[HandGrasps], objects: list[ObjectData], report: dict) -> dict:
     meshes = {}
     for entry in grasps:
@@ -137,8 +139,7 @@ def _provenance(files: list[Path], grasps: list[HandGrasps], objects: list[Objec
     return {
         "grasp_files": {str(p): sha256_file(p) for p in files},
         "hands": {
-            e.hand.name: {"urdf": str(e.hand.urdf_path), "urdf_sha256": sha256_file(e.hand.urdf_path), "config_source": e.hand.config.source}
-            for e in grasps
+            e.hand.name: {"urdf": str(e.hand.urdf_path), "urdf_sha256": sha256_file(e.hand.urdf_path), "config_source": e.hand.config.source} for e in grasps
         },
         "hand_meshes": meshes,
         "objects": {o.name: {"source": o.source, "sha256": o.sha256} for o in objects},

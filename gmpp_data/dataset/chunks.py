@@ -33,9 +33,7 @@ def _init_worker(hands: dict[str, dict], objects: list[tuple[np.ndarray, np.ndar
     """Per-process state: kinematic chains (from URDF text, no meshes), object clouds, k-d trees."""
     torch.set_num_threads(1)
     _WORKER["config"] = config
-    _WORKER["hands"] = {
-        name: dict(entry, kinematics=HandKinematics(entry["urdf_text"], entry["link_names"])) for name, entry in hands.items()
-    }
+    _WORKER["hands"] = {name: dict(entry, kinematics=HandKinematics(entry["urdf_text"], entry["link_names"])) for name, entry in hands.items()}
     _WORKER["object_points"] = torch.as_tensor(np.stack([p for p, _ in objects]))
     _WORKER["object_normals"] = torch.as_tensor(np.stack([n for _, n in objects]))
     _WORKER["objects"] = objects
@@ -82,8 +80,12 @@ def worker_hand(hand: HandData) -> dict:
     """What a worker needs of a hand to pose it: URDF text and the points' links and local coordinates."""
     a = hand.arrays
     return {
-        "urdf_text": hand.urdf_text, "link_names": list(a["link_names"]), "keypoint_link": a["keypoint_link"].astype(np.int64),
-        "keypoint_local": a["keypoint_local"], "link_index": a["link_index"].astype(np.int64), "points_local": a["points_local"],
+        "urdf_text": hand.urdf_text,
+        "link_names": list(a["link_names"]),
+        "keypoint_link": a["keypoint_link"].astype(np.int64),
+        "keypoint_local": a["keypoint_local"],
+        "link_index": a["link_index"].astype(np.int64),
+        "points_local": a["points_local"],
     }
 
 

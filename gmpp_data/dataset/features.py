@@ -44,8 +44,15 @@ def object_data(name: str, assets: Path | None, config: PreprocessConfig) -> Obj
     asset = load_object(name, assets)
     points, normals = object_point_cloud(asset, count=config.object_points, seed=config.seed)
     return ObjectData(
-        name, points, normals, knn_indices(points, config.knn), np.asarray(asset.mesh.vertices, np.float32),
-        np.asarray(asset.mesh.faces, np.int32), mesh_statistics(asset), asset.sha256, str(asset.source or ""),
+        name,
+        points,
+        normals,
+        knn_indices(points, config.knn),
+        np.asarray(asset.mesh.vertices, np.float32),
+        np.asarray(asset.mesh.faces, np.int32),
+        mesh_statistics(asset),
+        asset.sha256,
+        str(asset.source or ""),
     )
 
 
@@ -73,23 +80,35 @@ def hand_data(hand: Hand, config: PreprocessConfig) -> HandData:
             vertices.append(np.asarray(mesh.vertices, np.float32))
             faces.append(np.asarray(mesh.faces, np.int32))
     arrays = {
-        "points": cloud.points, "normals": cloud.normals, "link_index": cloud.link_index.astype(np.int16),
-        "knn": knn_indices(cloud.points, config.knn), "points_local": points_local.astype(np.float32),
-        "rest_q": cloud.rest_q, "joint_limits": hand.joint_limits.reshape(-1, 2),
-        "joint_names": np.array(hand.joint_names, dtype=object), "link_names": np.array(hand.link_names, dtype=object),
+        "points": cloud.points,
+        "normals": cloud.normals,
+        "link_index": cloud.link_index.astype(np.int16),
+        "knn": knn_indices(cloud.points, config.knn),
+        "points_local": points_local.astype(np.float32),
+        "rest_q": cloud.rest_q,
+        "joint_limits": hand.joint_limits.reshape(-1, 2),
+        "joint_names": np.array(hand.joint_names, dtype=object),
+        "link_names": np.array(hand.link_names, dtype=object),
         "keypoint_names": np.array([k.name for k in hand.keypoints], dtype=object),
         "keypoint_link": hand.keypoint_link_index.astype(np.int16),
         "keypoint_local": np.array([k.xyz for k in hand.keypoints], np.float32),
         "keypoint_rest": hand.keypoint_positions(cloud.rest_q)[0].astype(np.float32),
         "keypoint_point_index": cloud.keypoint_index.astype(np.int16),
-        "node_features": graph.node_features, "adjacency": graph.adjacency, "node_mask": graph.node_mask, "has_mesh": graph.has_mesh,
+        "node_features": graph.node_features,
+        "adjacency": graph.adjacency,
+        "node_mask": graph.node_mask,
+        "has_mesh": graph.has_mesh,
         "link_mesh_offsets": np.array(offsets, np.int64).reshape(-1, 2),
         "link_mesh_vertices": np.concatenate(vertices) if vertices else np.zeros((0, 3), np.float32),
         "link_mesh_faces": np.concatenate(faces) if faces else np.zeros((0, 3), np.int32),
     }
     attributes = {
-        "dof": hand.dof, "feature_names": list(FEATURE_NAMES), "config": json.dumps(hand.config.to_dict(), sort_keys=True),
-        "urdf": hand.urdf_text, "urdf_source": str(hand.urdf_path), "rest_pose": config.rest_pose,
+        "dof": hand.dof,
+        "feature_names": list(FEATURE_NAMES),
+        "config": json.dumps(hand.config.to_dict(), sort_keys=True),
+        "urdf": hand.urdf_text,
+        "urdf_source": str(hand.urdf_path),
+        "rest_pose": config.rest_pose,
         "reference": json.dumps(hand_record(hand), sort_keys=True),  # a hand given by URDF path: where to find it again
     }
     return HandData(hand.name, arrays, attributes, hand.urdf_text)

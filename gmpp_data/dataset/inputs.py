@@ -41,7 +41,9 @@ class HandGrasps:
     source: Path
 
 
-def read_grasps(files: list[Path], assets: Path | None, hands: Iterable[str] | None, objects: Iterable[str] | None, skip_unknown_objects: bool) -> tuple[list[HandGrasps], dict]:
+def read_grasps(
+    files: list[Path], assets: Path | None, hands: Iterable[str] | None, objects: Iterable[str] | None, skip_unknown_objects: bool
+) -> tuple[list[HandGrasps], dict]:
     """Load, validate and filter every grasp record; returns per-hand grasps and a report of what was skipped."""
     wanted_hands = set(hands) if hands else None
     wanted_objects = set(objects) if objects else None
@@ -83,5 +85,7 @@ def read_grasps(files: list[Path], assets: Path | None, hands: Iterable[str] | N
     out = []
     for name in sorted(by_hand):
         entry = by_hand[name]
-        out.append(HandGrasps(entry.hand, np.asarray(entry.q, dtype=np.float32), entry.object_names, np.asarray(entry.source_index, dtype=np.int32), entry.source))
+        out.append(
+            HandGrasps(entry.hand, np.asarray(entry.q, dtype=np.float32), entry.object_names, np.asarray(entry.source_index, dtype=np.int32), entry.source)
+        )
     return out, report

@@ -95,7 +95,8 @@ def dataset_info(path: Path) -> dict:
             group = file[f"grasps/{hand}"]
             object_index = group["object_index"][...]
             per_hand[hand] = {
-                "grasps": int(len(object_index)), "dof": int(file[f"hands/{hand}"].attrs["dof"]),
+                "grasps": int(len(object_index)),
+                "dof": int(file[f"hands/{hand}"].attrs["dof"]),
                 "objects": int(len(np.unique(object_index))),
                 "active_keypoints_mean": float(group["contact_active"][...].mean()) if len(object_index) else 0.0,
                 "penetration_max_median_mm": float(np.median(group["penetration_max"][...]) * 1000) if len(object_index) else 0.0,
@@ -106,10 +107,17 @@ def dataset_info(path: Path) -> dict:
             splits[name]["rule"] = str(group.attrs.get("rule", ""))
         config = json.loads(file.attrs["config"]) if "config" in file.attrs else {}
         return {
-            "path": str(path), "schema_version": int(file.attrs["schema_version"]), "gmpp_version": str(file.attrs.get("gmpp_version", "")),
-            "modified": _modified(path), "size_mb": Path(path).stat().st_size / 1e6,
-            "hands": per_hand, "objects": objects, "grasps": sum(h["grasps"] for h in per_hand.values()),
-            "splits": splits, "config": config, "provenance": json.loads(file.attrs.get("provenance", "{}")),
+            "path": str(path),
+            "schema_version": int(file.attrs["schema_version"]),
+            "gmpp_version": str(file.attrs.get("gmpp_version", "")),
+            "modified": _modified(path),
+            "size_mb": Path(path).stat().st_size / 1e6,
+            "hands": per_hand,
+            "objects": objects,
+            "grasps": sum(h["grasps"] for h in per_hand.values()),
+            "splits": splits,
+            "config": config,
+            "provenance": json.loads(file.attrs.get("provenance", "{}")),
         }
 
 

@@ -12,8 +12,15 @@ from __future__ import annotations
 import numpy as np
 
 GENDEXGRASP_UNSEEN_OBJECTS = (
-    "contactdb+apple", "contactdb+camera", "contactdb+cylinder_medium", "contactdb+door_knob",
-    "contactdb+rubber_duck", "contactdb+water_bottle", "ycb+baseball", "ycb+pear", "ycb+potted_meat_can",
+    "contactdb+apple",
+    "contactdb+camera",
+    "contactdb+cylinder_medium",
+    "contactdb+door_knob",
+    "contactdb+rubber_duck",
+    "contactdb+water_bottle",
+    "ycb+baseball",
+    "ycb+pear",
+    "ycb+potted_meat_can",
     "ycb+tomato_soup_can",
 )
 
@@ -39,7 +46,11 @@ def build_splits(objects: list[str], hands: list[str], seed: int) -> dict[str, d
     if len(hands) > 1:
         for hand in hands:
             splits[f"holdout_{hand}"] = {
-                "kind": "holdout_hand", "rule": f"{rule}; hand {hand} held out", "train_objects": train,
-                "test_objects": test, "train_hands": [h for h in hands if h != hand], "test_hands": [hand],
+                "kind": "holdout_hand",
+                "rule": f"{rule}; hand {hand} held out",
+                "train_objects": train,
+                "test_objects": test,
+                "train_hands": [h for h in hands if h != hand],
+                "test_hands": [hand],
             }
     return splits

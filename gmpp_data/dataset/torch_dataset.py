@@ -51,8 +51,18 @@ class GraspDataset(Dataset):
     Items are dicts of tensors (see `__getitem__`); `collate_grasps` batches them, padding q.
     """
 
-    def __init__(self, path: Path, split: str | None = None, part: str = "train", hands=None, objects=None,
-                 augment: bool = False, augment_gripper: bool = True, seed: int = 0, feature_set: str = "full"):
+    def __init__(
+        self,
+        path: Path,
+        split: str | None = None,
+        part: str = "train",
+        hands=None,
+        objects=None,
+        augment: bool = False,
+        augment_gripper: bool = True,
+        seed: int = 0,
+        feature_set: str = "full",
+    ):
         from gmpp_data.morphology import FEATURE_SETS
 
         self.path = str(path)
@@ -130,19 +140,21 @@ class GraspDataset(Dataset):
         if rotations is not None:
             keypoints = keypoints @ rotations[0].astype(np.float32).T
         top = contact_index[:, 0]
-        sample.update({
-            "keypoints": torch.as_tensor(np.ascontiguousarray(keypoints, np.float32)),
-            "contact_index": torch.as_tensor(contact_index),
-            "contact_active": torch.as_tensor(grasps["contact_active"][row]),
-            "top_contact": torch.as_tensor(top),
-            "top_contact_points": sample["object_points"][torch.as_tensor(top)].clone(),
-            "keypoint_distance": torch.as_tensor(grasps["keypoint_distance"][row]),
-            "soft_contact": torch.as_tensor(grasps["soft_contact"][row].astype(np.float32) / 255.0),
-            "q": torch.as_tensor(grasps["q"][row]),
-            "hand": hand_name,
-            "object": object_name,
-            "row": row,
-        })
+        sample.update(
+            {
+                "keypoints": torch.as_tensor(np.ascontiguousarray(keypoints, np.float32)),
+                "contact_index": torch.as_tensor(contact_index),
+                "contact_active": torch.as_tensor(grasps["contact_active"][row]),
+                "top_contact": torch.as_tensor(top),
+                "top_contact_points": sample["object_points"][torch.as_tensor(top)].clone(),
+                "keypoint_distance": torch.as_tensor(grasps["keypoint_distance"][row]),
+                "soft_contact": torch.as_tensor(grasps["soft_contact"][row].astype(np.float32) / 255.0),
+                "q": torch.as_tensor(grasps["q"][row]),
+                "hand": hand_name,
+                "object": object_name,
+                "row": row,
+            }
+        )
         return sample
 
     def __getstate__(self):
@@ -171,7 +183,7 @@ def model_inputs(obj: dict, hand: dict, feature_columns: list[int], rotations: t
         if rotate_g is not None:
             gripper_points, gripper_normals = gripper_points @ rotate_g.T, gripper_normals @ rotate_g.T
             for start in range(0, len(_HAND_FRAME_COLUMNS), 3):
-                columns = _HAND_FRAME_COLUMNS[start:start + 3]
+                columns = _HAND_FRAME_COLUMNS[start : start + 3]
                 features[:, columns] = features[:, columns] @ rotate_g.T
             features[~np.asarray(hand["node_mask"], bool)] = 0.0
     return {

@@ -51,12 +51,10 @@ def write_static(file: h5py.File, objects: list[ObjectData], hands: list[HandDat
     for entry, hand in zip(grasps, hands):
         group = file.create_group(f"grasps/{hand.name}")
         count, chunk = len(entry.q), max(1, min(config.chunk, len(entry.q)))
-        sizes = {"G": count, "Q": entry.q.shape[1], "N": len(hand.arrays["keypoint_names"]), "P": config.patch,
-                 "S_O": config.object_points}
+        sizes = {"G": count, "Q": entry.q.shape[1], "N": len(hand.arrays["keypoint_names"]), "P": config.patch, "S_O": config.object_points}
         for feature in GRASP_FEATURES:
             shape = tuple(sizes[s] if isinstance(s, str) else s for s in feature.shape)
-            group.create_dataset(feature.path.rsplit("/", 1)[1], shape=shape, dtype=np.dtype(feature.dtype),
-                                 chunks=(chunk,) + shape[1:], **filters)
+            group.create_dataset(feature.path.rsplit("/", 1)[1], shape=shape, dtype=np.dtype(feature.dtype), chunks=(chunk,) + shape[1:], **filters)
         object_rows = {name: i for i, name in enumerate(o.name for o in objects)}
         group["q"][...] = entry.q
         group["object_index"][...] = np.array([object_rows[o] for o in entry.object_names], np.int16)

@@ -54,9 +54,7 @@ def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | l
     return picked
 
 
-def sample_surface_even(
-    mesh: trimesh.Trimesh, count: int, seed: int, oversample: int = 16
-) -> tuple[np.ndarray, np.ndarray]:
+def sample_surface_even(mesh: trimesh.Trimesh, count: int, seed: int, oversample: int = 16) -> tuple[np.ndarray, np.ndarray]:
     """Sample exactly `count` evenly spread surface points.
 
     Parameters

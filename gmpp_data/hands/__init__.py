@@ -13,6 +13,15 @@ from gmpp_data.hands.hand import Hand, JointInfo
 from gmpp_data.hands.surface import GripperCloud, rest_pose_cloud
 
 __all__ = [
-    "GripperCloud", "Hand", "HandConfig", "HandSource", "JointInfo", "Keypoint",
-    "find_hand", "list_hands", "load_config_file", "load_hand", "rest_pose_cloud",
+    "GripperCloud",
+    "Hand",
+    "HandConfig",
+    "HandSource",
+    "JointInfo",
+    "Keypoint",
+    "find_hand",
+    "list_hands",
+    "load_config_file",
+    "load_hand",
+    "rest_pose_cloud",
 ]

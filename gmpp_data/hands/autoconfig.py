@@ -71,7 +71,11 @@ def automatic_keypoints(hand: Hand, count: int = 6, seed: int = 0) -> tuple[Keyp
     tips = [_tip_point(meshes[chain[-1]], samples[chain[-1]]) for chain in chains]
     tips_hand = np.array([to_hand(chain[-1], tip) for chain, tip in zip(chains, tips)]).reshape(-1, 3)
     grasp_centre = tips_hand.mean(axis=0) if len(tips_hand) else transforms[palm][:3, 3]
-    palm_point = to_hand(palm, _closest_surface_point(meshes[palm], (np.linalg.inv(transforms[palm]) @ np.append(grasp_centre, 1.0))[:3])) if palm in meshes else grasp_centre
+    palm_point = (
+        to_hand(palm, _closest_surface_point(meshes[palm], (np.linalg.inv(transforms[palm]) @ np.append(grasp_centre, 1.0))[:3]))
+        if palm in meshes
+        else grasp_centre
+    )
     closing, zero_tips = _closing_directions(hand, chains, tips, palm_point) if chains else (np.zeros((0, 3)), np.zeros((0, 3)))
     thumb = _thumb(hand, fingers, chains, closing, children, palm)
     opposing, third = _row_ends(zero_tips, [i for i in range(len(chains)) if i != thumb], thumb)
@@ -178,7 +182,9 @@ def _without_linkages(fingers, children, meshes, samples, to_hand) -> list[str]:
             far = to_hand(bar, samples[bar][np.argmax(np.linalg.norm(samples[bar], axis=1))])
             near_other = any(
                 np.min(np.linalg.norm(np.array([to_hand(l, p) for p in samples[l][:400]]) - far, axis=1)) <= LINKAGE_GAP
-                for other in fingers if other != root for l in geometry[other]
+                for other in fingers
+                if other != root
+                for l in geometry[other]
             )
             if near_other:
                 continue
@@ -203,11 +209,13 @@ def _fill_by_spread(picked, meshes, samples, transforms, to_hand) -> list[Keypoi
     owner = np.repeat(owners, [len(samples[l][:400]) for l in owners])
     existing = np.array([to_hand(k.link, np.array(k.xyz)) for k in picked]).reshape(-1, 3)
     need = len(ROLES) - len(picked)
-    spread = farthest_point_sampling(np.concatenate([existing, pool]), len(existing) + need, list(range(len(existing))))[len(existing):] - len(existing)
+    spread = farthest_point_sampling(np.concatenate([existing, pool]), len(existing) + need, list(range(len(existing))))[len(existing) :] - len(existing)
     out = list(picked)
     for extra, index in enumerate(spread):
         link = str(owner[index])
-        out.append(Keypoint(f"{link}_extra{extra}", link, tuple(float(v) for v in np.round((np.linalg.inv(transforms[link]) @ np.append(pool[index], 1.0))[:3], 6))))
+        out.append(
+            Keypoint(f"{link}_extra{extra}", link, tuple(float(v) for v in np.round((np.linalg.inv(transforms[link]) @ np.append(pool[index], 1.0))[:3], 6)))
+        )
     return out
 
 

@@ -56,10 +56,7 @@ def _gendexgrasp_sources(assets: Path) -> dict[str, HandSource]:
         parts = Path(path).parts
         return assets.joinpath(*(parts[1:] if parts and parts[0] == "data" else parts))
 
-    return {
-        name: HandSource(name, local(path), local(meshes[name]) if name in meshes else None, "gendexgrasp")
-        for name, path in urdfs.items()
-    }
+    return {name: HandSource(name, local(path), local(meshes[name]) if name in meshes else None, "gendexgrasp") for name, path in urdfs.items()}
 
 
 def _folder_sources(assets: Path) -> dict[str, HandSource]:

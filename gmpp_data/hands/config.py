@@ -37,8 +37,18 @@ from gmpp_data.yaml_files import free_text, load_yaml_file
 REST_POSE_RULES = ("mid", "quarter")
 MIMIC_MODES = ("coupled", "independent")
 CONFIG_KEYS = {
-    "name", "root_link", "rest_pose", "mesh_frame_fix_rpy", "exclude_links", "thumb_link", "drive_effort",
-    "drive_velocity", "joint_limits", "mimic", "keypoints", "notes",
+    "name",
+    "root_link",
+    "rest_pose",
+    "mesh_frame_fix_rpy",
+    "exclude_links",
+    "thumb_link",
+    "drive_effort",
+    "drive_velocity",
+    "joint_limits",
+    "mimic",
+    "keypoints",
+    "notes",
 }
 
 

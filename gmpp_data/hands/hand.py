@@ -97,15 +97,16 @@ class Hand:
         if set(movable) != set(self.coupling.full_names):
             raise GmppError(f"{source}: joint order mismatch between gmpp and pytorch_kinematics (bug)")
         coupled = _coupled_ranges(movable, self.coupling, source)
-        self.parent_joint: dict[str, JointInfo | None] = {
-            link: None if joint is None else coupled.get(joint.name, joint) for link, joint in own.items()
-        }
+        self.parent_joint: dict[str, JointInfo | None] = {link: None if joint is None else coupled.get(joint.name, joint) for link, joint in own.items()}
         self.joints: list[JointInfo] = [coupled[name] for name in self.coupling.names]
         self.all_joints: list[JointInfo] = [coupled[name] for name in self.coupling.full_names]
         defaulted = [j.name for j in self.joints if j.limits_source.startswith("continuous default")]
         if defaulted:
-            warnings.warn(f"{source}: continuous joint(s) {', '.join(defaulted)} get the default range [-pi, pi] rad; "
-                          "set joint_limits in the hand config to change it", UserWarning, stacklevel=2)
+            warnings.warn(
+                f"{source}: continuous joint(s) {', '.join(defaulted)} get the default range [-pi, pi] rad; set joint_limits in the hand config to change it",
+                UserWarning,
+                stacklevel=2,
+            )
 
     # ------------------------------------------------------------------ basic facts
     @property
@@ -276,8 +277,7 @@ def _coupled_ranges(movable: dict[str, JointInfo], coupling: JointCoupling, sour
             low, high = master_range_for(own.lower, own.upper, follower.multiplier, follower.offset)
             lower, upper = max(lower, low), min(upper, high)
         if lower > upper:
-            raise URDFError(f"{source}: joint '{master}': no value keeps its mimic joints "
-                            f"({', '.join(f.name for f in followers)}) inside their limits")
+            raise URDFError(f"{source}: joint '{master}': no value keeps its mimic joints ({', '.join(f.name for f in followers)}) inside their limits")
         narrowed = (lower, upper) != (info.lower, info.upper)
         out[master] = replace(info, lower=lower, upper=upper, limits_source=info.limits_source + ("+mimic" if narrowed else ""))
         for follower in followers:

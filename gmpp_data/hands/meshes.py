@@ -24,10 +24,10 @@ from gmpp_data.errors import AssetError
 def resolve_mesh_path(filename: str, urdf_path: Path | None, mesh_dir: Path | None = None, link: str = "?") -> Path:
     """The existing file that the URDF mesh reference `filename` means (see module docstring for the rules)."""
     urdf_dir = Path(urdf_path).resolve().parent if urdf_path is not None else None
-    name = filename[len("file://"):] if filename.startswith("file://") else filename
+    name = filename[len("file://") :] if filename.startswith("file://") else filename
     candidates: list[Path] = []
     if name.startswith("package://"):
-        package, _, relative = name[len("package://"):].partition("/")
+        package, _, relative = name[len("package://") :].partition("/")
         if urdf_dir is not None:
             for ancestor in (urdf_dir, *urdf_dir.parents):
                 if ancestor.name == package:

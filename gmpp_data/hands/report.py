@@ -28,17 +28,30 @@ def hand_summary(hand: Hand, rest_pose: str | None = None) -> dict:
         "rest_pose": rest_pose or hand.config.rest_pose,
         "joints": [
             {
-                "name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
-                "lower": j.lower, "upper": j.upper, "limits_source": j.limits_source, "rest": float(rest[j.name]),
-                "effort": j.effort, "velocity": j.velocity,
+                "name": j.name,
+                "type": j.type,
+                "parent": j.parent,
+                "child": j.child,
+                "lower": j.lower,
+                "upper": j.upper,
+                "limits_source": j.limits_source,
+                "rest": float(rest[j.name]),
+                "effort": j.effort,
+                "velocity": j.velocity,
                 "followers": [m.name for m in hand.coupling.followers(j.name)],
             }
             for j in hand.joints
         ],
         "mimic_joints": [
             {
-                "name": m.name, "master": m.master, "multiplier": m.multiplier, "offset": m.offset, "declared": m.declared,
-                "type": ranges[m.name].type, "lower": ranges[m.name].lower, "upper": ranges[m.name].upper,
+                "name": m.name,
+                "master": m.master,
+                "multiplier": m.multiplier,
+                "offset": m.offset,
+                "declared": m.declared,
+                "type": ranges[m.name].type,
+                "lower": ranges[m.name].lower,
+                "upper": ranges[m.name].upper,
             }
             for m in hand.mimic_joints
         ],
@@ -70,8 +83,10 @@ def check_hand(hand: Hand, points: int = 1000, seed: int = 0) -> dict:
     works but will surprise: links the simulator will not let touch anything."""
     visual_only = [link.name for link in hand.robot.links if link.visuals and not link.collisions]
     if visual_only:
-        warnings.warn(f"link(s) {', '.join(visual_only)} have a <visual> but no <collision>: gmpp simulate gives them no collision "
-                      "pieces (as the URDF says), so they pass through the object; add a <collision> to make them touch")
+        warnings.warn(
+            f"link(s) {', '.join(visual_only)} have a <visual> but no <collision>: gmpp simulate gives them no collision "
+            "pieces (as the URDF says), so they pass through the object; add a <collision> to make them touch"
+        )
     summary = hand_summary(hand)
     cloud = rest_pose_cloud(hand, count=points, seed=seed)
     summary["point_cloud"] = {

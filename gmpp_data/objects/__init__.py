@@ -1,8 +1,8 @@
 """Object assets: loading by GenDexGrasp name or path, primitives, point clouds, statistics, convex decomposition.
 
-    asset = load_object("contactdb+apple", assets=Path(".../gendexgrasp/data"))
-    points, normals = object_point_cloud(asset.mesh, count=2048, seed=0)
-    urdf = write_decomposed_urdf(asset, out_dir)   # CoACD pieces, cached under cache_dir("coacd")
+asset = load_object("contactdb+apple", assets=Path(".../gendexgrasp/data"))
+points, normals = object_point_cloud(asset.mesh, count=2048, seed=0)
+urdf = write_decomposed_urdf(asset, out_dir)   # CoACD pieces, cached under cache_dir("coacd")
 """
 
 from gmpp_data.objects.decomposition import convex_decomposition, decomposition_cache_path, write_decomposed_urdf

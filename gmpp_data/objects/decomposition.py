@@ -86,7 +86,11 @@ def convex_decomposition(
 
 
 def decomposition_cache_path(
-    mesh: trimesh.Trimesh, threshold: float, max_convex_hull: int, seed: int, preprocess_resolution: int,
+    mesh: trimesh.Trimesh,
+    threshold: float,
+    max_convex_hull: int,
+    seed: int,
+    preprocess_resolution: int,
     mcts_iterations: int = 150,
 ) -> Path:
     """Where the decomposition of `mesh` with these parameters is (or would be) cached.
@@ -225,8 +229,7 @@ def write_decomposed_urdf(
     at_origin = element("origin", xyz="0 0 0", rpy="0 0 0")
     lines = [
         '<?xml version="1.0"?>',
-        f"<!-- gmpp: visual = original mesh; collision = {len(pieces)} convex piece(s); "
-        f"inertial from the {source}, mass {float_text(total)} kg -->",
+        f"<!-- gmpp: visual = original mesh; collision = {len(pieces)} convex piece(s); inertial from the {source}, mass {float_text(total)} kg -->",
         start_tag("robot", name=name),
         f"  {start_tag('link', name='object')}",
         # principal axes: pybullet reads only the diagonal of <inertia>

@@ -9,9 +9,7 @@ from gmpp_data.geometry.sampling import sample_surface_even
 from gmpp_data.objects.loading import ObjectAsset, as_mesh
 
 
-def object_point_cloud(
-    mesh: trimesh.Trimesh | ObjectAsset, count: int = 2048, seed: int = 0
-) -> tuple[np.ndarray, np.ndarray]:
+def object_point_cloud(mesh: trimesh.Trimesh | ObjectAsset, count: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Evenly spread surface points of an object and their normals.
 
     Parameters

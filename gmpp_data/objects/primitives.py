@@ -47,9 +47,7 @@ def _build(kind: str, params: dict) -> trimesh.Trimesh:
     elif kind == "capsule":
         mesh = trimesh.creation.capsule(height=params["height"], radius=params["radius"], count=[32, 32])
     elif kind == "torus":
-        mesh = trimesh.creation.torus(
-            params["major_radius"], params["minor_radius"], major_sections=_SECTIONS, minor_sections=32
-        )
+        mesh = trimesh.creation.torus(params["major_radius"], params["minor_radius"], major_sections=_SECTIONS, minor_sections=32)
     elif kind == "cone":
         mesh = trimesh.creation.cone(radius=params["radius"], height=params["height"], sections=_SECTIONS)
     else:
@@ -59,9 +57,7 @@ def _build(kind: str, params: dict) -> trimesh.Trimesh:
     return mesh
 
 
-PRIMITIVE_OBJECTS: dict[str, Callable[[], trimesh.Trimesh]] = {
-    name: partial(_build, kind, params) for name, (kind, params) in PRIMITIVE_SPECS.items()
-}
+PRIMITIVE_OBJECTS: dict[str, Callable[[], trimesh.Trimesh]] = {name: partial(_build, kind, params) for name, (kind, params) in PRIMITIVE_SPECS.items()}
 """name -> zero-argument function building a fresh mesh."""
 
 

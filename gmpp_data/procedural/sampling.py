@@ -47,15 +47,13 @@ def sample_gripper_spec(seed: int, **overrides) -> GripperSpec:
     def pick(name, make):
         return overrides[name] if name in overrides else make()
 
-    phalanges = check_phalanges(pick("phalanges", lambda: tuple(
-        int(np.clip(draw["phalanges"] + draw["phalanx_jitter"][i], 2, 4)) for i in range(draw["fingers"])
-    )))
+    phalanges = check_phalanges(
+        pick("phalanges", lambda: tuple(int(np.clip(draw["phalanges"] + draw["phalanx_jitter"][i], 2, 4)) for i in range(draw["fingers"])))
+    )
     count = len(phalanges)
     thumb = check_thumb(pick("thumb", lambda: count >= 3), phalanges)
-    radii = check_per_phalanx("phalanx_radii", pick("phalanx_radii", lambda: _sample_radii(draw, phalanges, thumb)),
-                               phalanges, PHALANX_RADIUS)
-    lengths = check_per_phalanx("phalanx_lengths", pick("phalanx_lengths", lambda: _sample_lengths(draw, phalanges)),
-                                 phalanges, PHALANX_LENGTH)
+    radii = check_per_phalanx("phalanx_radii", pick("phalanx_radii", lambda: _sample_radii(draw, phalanges, thumb)), phalanges, PHALANX_RADIUS)
+    lengths = check_per_phalanx("phalanx_lengths", pick("phalanx_lengths", lambda: _sample_lengths(draw, phalanges)), phalanges, PHALANX_LENGTH)
     palm = check_palm(pick("palm_size", lambda: _sample_palm(draw, radii, lengths, thumb)))
     height = round(float(np.mean([sum(ls) for ls in lengths])) / 2, 4)  # half the mean finger length
     center = check_grasp_center(pick("grasp_center", lambda: (0.0, 0.0, height)))
@@ -105,6 +103,7 @@ def _draw(rng: np.random.Generator) -> dict:
 
 def _sample_radii(draw: dict, phalanges, thumb: bool) -> tuple[tuple[float, ...], ...]:
     """Radii taper toward the tip; a thumb is 10 % thicker."""
+
     def radius(i, j):
         r = draw["radius"] * (1.1 if thumb and i == 0 else 1.0) * (1.0 - draw["taper"] * j)
         return round(float(np.clip(r, *PHALANX_RADIUS)), 4)
@@ -167,6 +166,7 @@ def _layout_bases(radii, palm, thumb: bool) -> tuple[tuple[float, float], ...]:
 
 def _sample_limits(draw: dict, phalanges, thumb: bool) -> tuple[tuple[float, float], ...]:
     """Finger i's total curl C_i, drawn in its range, is shared evenly: its joints move in (lower, C_i / n_i)."""
+
     def upper(i, n):
         low, high = THUMB_CURL if thumb and i == 0 else FINGER_CURL
         return round(float(low + draw["curl"][i] * (high - low)) / n, 4)

@@ -32,8 +32,7 @@ def link_solids(spec: GripperSpec) -> dict[str, Solid]:
     mesh = spec.geometry == "mesh"
     width, depth, thickness = spec.palm_size
     palm_center = (0.0, 0.0, -thickness / 2)
-    solids = {"palm": Solid("box", spec.palm_size, palm_center,
-                             _rounded_box(spec.palm_size, palm_center, 0.25 * thickness) if mesh else None)}
+    solids = {"palm": Solid("box", spec.palm_size, palm_center, _rounded_box(spec.palm_size, palm_center, 0.25 * thickness) if mesh else None)}
     for i, (ls, rs) in enumerate(zip(spec.phalanx_lengths, spec.phalanx_radii)):
         if spec.abduction[i]:
             ball = trimesh.creation.icosphere(subdivisions=2, radius=rs[0]) if mesh else None
@@ -42,11 +41,9 @@ def link_solids(spec: GripperSpec) -> dict[str, Solid]:
             center = (0.0, 0.0, length / 2)
             rounding = min(0.4 * r, 0.25 * length)
             if j < len(ls) - 1:
-                solid = Solid("box", (2 * r, 2 * r, length), center,
-                               _rounded_box((2 * r, 2 * r, length), center, rounding) if mesh else None)
+                solid = Solid("box", (2 * r, 2 * r, length), center, _rounded_box((2 * r, 2 * r, length), center, rounding) if mesh else None)
             else:
-                solid = Solid("cylinder", (r, length), center,
-                               _fingertip(r, length, rounding) if mesh else None)
+                solid = Solid("cylinder", (r, length), center, _fingertip(r, length, rounding) if mesh else None)
             solids[f"finger{i}_link{j}"] = solid
     return solids
 

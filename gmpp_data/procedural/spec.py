@@ -54,13 +54,10 @@ class GripperSpec:
         set_("phalanges", check_phalanges(self.phalanges))
         set_("thumb", check_thumb(self.thumb, self.phalanges))
         set_("palm_size", check_palm(self.palm_size))
-        set_("phalanx_lengths", check_per_phalanx("phalanx_lengths", self.phalanx_lengths, self.phalanges,
-                                                   PHALANX_LENGTH))
-        set_("phalanx_radii", check_per_phalanx("phalanx_radii", self.phalanx_radii, self.phalanges,
-                                                 PHALANX_RADIUS))
+        set_("phalanx_lengths", check_per_phalanx("phalanx_lengths", self.phalanx_lengths, self.phalanges, PHALANX_LENGTH))
+        set_("phalanx_radii", check_per_phalanx("phalanx_radii", self.phalanx_radii, self.phalanges, PHALANX_RADIUS))
         set_("grasp_center", check_grasp_center(self.grasp_center))
-        set_("finger_bases", check_bases(self.finger_bases, self.phalanx_radii, self.palm_size,
-                                          self.grasp_center))
+        set_("finger_bases", check_bases(self.finger_bases, self.phalanx_radii, self.palm_size, self.grasp_center))
         set_("abduction", check_flags("abduction", self.abduction, len(self.phalanges)))
         set_("flex_limits", check_limits(self.flex_limits, len(self.phalanges)))
         set_("abduction_limit", check_positive("abduction_limit", self.abduction_limit, upper=math.pi / 2))
@@ -206,9 +203,6 @@ def check_limits(value, length: int) -> tuple[tuple[float, float], ...]:
     for i, pair in enumerate(as_tuple("flex_limits", value, length)):
         lower, upper = (as_float(f"flex_limits[{i}]", x) for x in as_tuple(f"flex_limits[{i}]", pair, 2))
         if not -math.pi <= lower < upper <= math.pi:
-            raise ConfigError(
-                f"GripperSpec.flex_limits[{i}]: ({lower:g}, {upper:g}) needs -pi <= lower < upper <= pi"
-            )
+            raise ConfigError(f"GripperSpec.flex_limits[{i}]: ({lower:g}, {upper:g}) needs -pi <= lower < upper <= pi")
         limits.append((lower, upper))
     return tuple(limits)
-

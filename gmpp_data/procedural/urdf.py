@@ -78,8 +78,7 @@ def _link_xml(link: str, solid: Solid, mesh_file: str | None, density: float, ma
 
 
 def _joint_xml(spec: GripperSpec, name: str, parent: str, child: str, origin_: str, axis, limits) -> list[str]:
-    limit = element("limit", lower=_num(limits[0]), upper=_num(limits[1]), effort=_num(spec.effort),
-                    velocity=_num(spec.velocity))
+    limit = element("limit", lower=_num(limits[0]), upper=_num(limits[1]), effort=_num(spec.effort), velocity=_num(spec.velocity))
     return [
         f"  {start_tag('joint', name=name, type='revolute')}",
         f"    {element('parent', link=parent)}",
@@ -98,12 +97,10 @@ def _urdf_text(spec: GripperSpec, name: str, solids: dict[str, Solid], mesh_file
         f"<!-- gmpp procedural gripper {name}: {spec.num_fingers} fingers, {spec.geometry} geometry, "
         f"grasp centre {_vec(spec.grasp_center)} m in the palm frame. Generated; do not edit. -->",
         start_tag("robot", name=name),
-        *(f"  {start_tag('material', name=material)}{element('color', rgba=rgba)}</material>"
-          for material, rgba in _MATERIALS.items()),
+        *(f"  {start_tag('material', name=material)}{element('color', rgba=rgba)}</material>" for material, rgba in _MATERIALS.items()),
     ]
     for link, solid in solids.items():
-        material = "gmpp_palm" if link == "palm" else ("gmpp_thumb" if spec.thumb and link.startswith("finger0_")
-                                                       else "gmpp_finger")
+        material = "gmpp_palm" if link == "palm" else ("gmpp_thumb" if spec.thumb and link.startswith("finger0_") else "gmpp_finger")
         lines += _link_xml(link, solid, mesh_files.get(link), spec.density, material)
     abduct_limits = (-spec.abduction_limit, spec.abduction_limit)
     for i, ls in enumerate(spec.phalanx_lengths):

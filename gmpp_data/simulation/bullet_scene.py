@@ -80,15 +80,17 @@ class BulletScene:
         self.close()
 
     # -------------------------------------------------------------- building
-    def load(self, protocol: Protocol, hand=None, hand_files: HandFiles | None = None,
-             object_files: ObjectFiles | None = None, fix_object: bool = False) -> BulletScene:
+    def load(
+        self, protocol: Protocol, hand=None, hand_files: HandFiles | None = None, object_files: ObjectFiles | None = None, fix_object: bool = False
+    ) -> BulletScene:
         """Reset the world and load the hand (optional), the object (optional) at the origin, frictions and
         damping from `protocol`. `fix_object` welds the object to the world (a test fixture)."""
         c = self.client
         p.resetSimulation(physicsClientId=c)
         physics = protocol.physics
-        p.setPhysicsEngineParameter(fixedTimeStep=physics.time_step, numSolverIterations=physics.solver_iterations,
-                                    numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            fixedTimeStep=physics.time_step, numSolverIterations=physics.solver_iterations, numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=c
+        )
         world_gravity = physics.gravity if physics.gravity_bodies == "all" and physics.gravity_from == "start" else (0.0, 0.0, 0.0)
         p.setGravity(*world_gravity, physicsClientId=c)
         self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
@@ -99,8 +101,7 @@ class BulletScene:
         if object_files is not None:
             self._load_object(object_files, protocol)
             if fix_object:
-                self._constraint = p.createConstraint(self.object_body, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0),
-                                                      (0, 0, 0), self._com_world(), physicsClientId=c)
+                self._constraint = p.createConstraint(self.object_body, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0), (0, 0, 0), self._com_world(), physicsClientId=c)
                 p.changeConstraint(self._constraint, maxForce=1e9, physicsClientId=c)
         return self
 
@@ -124,16 +125,24 @@ class BulletScene:
             raise AssetError(f"{files.urdf}: pybullet lost joint(s) {', '.join(missing)}")
         self.root_joints = [self.joint_index[name] for name in ROOT_JOINTS] if files.root == "movable" else []
         self.hand_joints = [self.joint_index[name] for name in hand.joint_names]
-        self.mimic_joints = [(self.joint_index[m.name], self.joint_index[m.master], m.multiplier, m.offset)
-                             for m in hand.mimic_joints]
+        self.mimic_joints = [(self.joint_index[m.name], self.joint_index[m.master], m.multiplier, m.offset) for m in hand.mimic_joints]
         self._couple_mimic_joints()
         self._links = [self.link_index[name] for name in hand.link_names]
         base = p.getDynamicsInfo(body, -1, physicsClientId=c)
         self._base_inertial = (base[3], base[4])
         mu = self._friction(protocol.hand.friction)
         for link in [-1, *range(p.getNumJoints(body, physicsClientId=c))]:
-            p.changeDynamics(body, link, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
-                             linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+            p.changeDynamics(
+                body,
+                link,
+                lateralFriction=mu,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+                linearDamping=0.0,
+                angularDamping=0.0,
+                jointDamping=0.0,
+                physicsClientId=c,
+            )
         effort, velocity = [], []
         for joint in hand.joints:
             effort.append(joint.effort if joint.effort else protocol.hand.default_effort)
@@ -145,16 +154,22 @@ class BulletScene:
 
     def _load_object(self, files: ObjectFiles, protocol: Protocol) -> None:
         c = self.client
-        self.object_body = body = p.loadURDF(str(files.urdf), (0, 0, 0), (0, 0, 0, 1),
-                                             flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
-        p.changeDynamics(body, -1, lateralFriction=self._friction(protocol.object.friction), rollingFriction=0.0,
-                         spinningFriction=0.0, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        self.object_body = body = p.loadURDF(str(files.urdf), (0, 0, 0), (0, 0, 0, 1), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        p.changeDynamics(
+            body,
+            -1,
+            lateralFriction=self._friction(protocol.object.friction),
+            rollingFriction=0.0,
+            spinningFriction=0.0,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            physicsClientId=c,
+        )
         info = p.getDynamicsInfo(body, -1, physicsClientId=c)
         self.object_mass = float(info[0])
         self._object_inertial = (info[3], info[4])
         settings, dt = protocol.object, protocol.physics.time_step
-        self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt)
-                              for rate in (settings.linear_damping, settings.angular_damping))
+        self._damping = tuple(damping_factor(rate, settings.damping_time_step, dt) for rate in (settings.linear_damping, settings.angular_damping))
         self._weight = None
         if protocol.physics.gravity_from == "start":
             self._object_weight_on()
@@ -171,10 +186,8 @@ class BulletScene:
         c, body = self.client, self.hand_body
         for follower, master, multiplier, offset in self.mimic_joints:
             p.setJointMotorControl2(body, follower, p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0, physicsClientId=c)
-            gear = p.createConstraint(body, follower, body, master, p.JOINT_GEAR, (0, 1, 0), (0, 0, 0), (0, 0, 0),
-                                      physicsClientId=c)
-            p.changeConstraint(gear, gearRatio=-float(multiplier), relativePositionTarget=float(offset), erp=1.0,
-                               maxForce=_GEAR_FORCE, physicsClientId=c)
+            gear = p.createConstraint(body, follower, body, master, p.JOINT_GEAR, (0, 1, 0), (0, 0, 0), (0, 0, 0), physicsClientId=c)
+            p.changeConstraint(gear, gearRatio=-float(multiplier), relativePositionTarget=float(offset), erp=1.0, maxForce=_GEAR_FORCE, physicsClientId=c)
 
     # -------------------------------------------------------------- hand state
     def driven_joints(self) -> list[int]:
@@ -237,9 +250,18 @@ class BulletScene:
         gain = self.protocol.physics.time_step * settings.stiffness / settings.damping
         for index, target, force, velocity in zip(self.driven_joints(), targets, self._effort, self._max_velocity):
             options = {"maxVelocity": float(velocity)} if velocity else {}
-            p.setJointMotorControl2(self.hand_body, index, p.POSITION_CONTROL, targetPosition=float(target),
-                                    targetVelocity=0.0, positionGain=gain, velocityGain=1.0, force=float(force),
-                                    physicsClientId=c, **options)
+            p.setJointMotorControl2(
+                self.hand_body,
+                index,
+                p.POSITION_CONTROL,
+                targetPosition=float(target),
+                targetVelocity=0.0,
+                positionGain=gain,
+                velocityGain=1.0,
+                force=float(force),
+                physicsClientId=c,
+                **options,
+            )
 
     def drive_torques(self) -> np.ndarray:
         """(6 + DoF,) or (DoF,) torque (N m; N for prismatic joints) each driven joint's motor applied in the last
@@ -257,8 +279,7 @@ class BulletScene:
         c, body = self.client, self.hand_body
         frames = np.empty((len(self._links), 4, 4))
         movable = [i for i in self._links if i >= 0]
-        states = dict(zip(movable, p.getLinkStates(body, movable, computeForwardKinematics=True,
-                                                   physicsClientId=c))) if movable else {}
+        states = dict(zip(movable, p.getLinkStates(body, movable, computeForwardKinematics=True, physicsClientId=c))) if movable else {}
         for k, index in enumerate(self._links):
             if index >= 0:
                 frames[k] = _pose_matrix(states[index][4], states[index][5])
@@ -296,15 +317,12 @@ class BulletScene:
         linear_factor, angular_factor = self._damping if body is not None else (1.0, 1.0)
         if (linear_factor, angular_factor) != (1.0, 1.0):
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
-            p.resetBaseVelocity(body, [v * linear_factor for v in linear], [w * angular_factor for w in angular],
-                                physicsClientId=c)
+            p.resetBaseVelocity(body, [v * linear_factor for v in linear], [w * angular_factor for w in angular], physicsClientId=c)
         if body is not None and force is not None:
             point = self.object_pose()[0] if self.protocol.push.force_point == "origin" else self._com_world()
-            p.applyExternalForce(body, -1, [float(f) * linear_factor for f in force], list(point), p.WORLD_FRAME,
-                                 physicsClientId=c)
+            p.applyExternalForce(body, -1, [float(f) * linear_factor for f in force], list(point), p.WORLD_FRAME, physicsClientId=c)
         if body is not None and self._weight is not None:  # gravity on the object alone, damped as gravity would be
-            p.applyExternalForce(body, -1, [w * linear_factor for w in self._weight], list(self._com_world()), p.WORLD_FRAME,
-                                 physicsClientId=c)
+            p.applyExternalForce(body, -1, [w * linear_factor for w in self._weight], list(self._com_world()), p.WORLD_FRAME, physicsClientId=c)
         p.stepSimulation(physicsClientId=c)
 
     def push_force(self, object_files: ObjectFiles, direction: str) -> np.ndarray:

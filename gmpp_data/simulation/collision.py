@@ -63,8 +63,9 @@ def hull_gap(mesh: trimesh.Trimesh) -> float:
     return float(np.max(distance))
 
 
-def convex_pieces(mesh: trimesh.Trimesh, mode: str, threshold: float, max_pieces: int, tolerance: float,
-                  max_vertices: int, coacd_options: dict | None = None) -> list[trimesh.Trimesh]:
+def convex_pieces(
+    mesh: trimesh.Trimesh, mode: str, threshold: float, max_pieces: int, tolerance: float, max_vertices: int, coacd_options: dict | None = None
+) -> list[trimesh.Trimesh]:
     """Convex collision pieces of a mesh, in its frame.
 
     mode "hull": one convex hull. mode "coacd": the hull alone when it is within `tolerance` of the mesh (CoACD
@@ -74,17 +75,23 @@ def convex_pieces(mesh: trimesh.Trimesh, mode: str, threshold: float, max_pieces
     if mode == "hull" or hull_gap(mesh) <= tolerance:
         pieces = [mesh.convex_hull]
     else:
-        pieces = convex_decomposition(mesh, threshold=threshold, max_convex_hull=max_pieces, seed=0,
-                                      **(coacd_options or {}))
+        pieces = convex_decomposition(mesh, threshold=threshold, max_convex_hull=max_pieces, seed=0, **(coacd_options or {}))
     return [thin_hull(piece, max_vertices) for piece in pieces]
 
 
 # ------------------------------------------------------------------------------------------ a hand's links
 
 
-def link_pieces(meshes: dict[str, trimesh.Trimesh], mode: str, threshold: float, max_pieces: int,
-                tolerance: float, max_vertices: int, workers: int = 1,
-                on_link: Callable[[str, int, int], None] | None = None) -> dict[str, list[trimesh.Trimesh]]:
+def link_pieces(
+    meshes: dict[str, trimesh.Trimesh],
+    mode: str,
+    threshold: float,
+    max_pieces: int,
+    tolerance: float,
+    max_vertices: int,
+    workers: int = 1,
+    on_link: Callable[[str, int, int], None] | None = None,
+) -> dict[str, list[trimesh.Trimesh]]:
     """`convex_pieces` of every link mesh ({link: mesh}) with `LINK_COACD`, each distinct mesh computed once;
     returns {link: pieces} in the order of `meshes`.
 
@@ -117,8 +124,7 @@ def link_pieces(meshes: dict[str, trimesh.Trimesh], mode: str, threshold: float,
 
     def task(digest: str, root: str | None) -> tuple:
         mesh = meshes[links_of[digest][0]]
-        return (np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), float(threshold),
-                int(max_pieces), int(max_vertices), root)
+        return (np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), float(threshold), int(max_pieces), int(max_vertices), root)
 
     if int(workers) == 1 or len(decompose) <= 1:
         for digest in decompose:
@@ -126,15 +132,16 @@ def link_pieces(meshes: dict[str, trimesh.Trimesh], mode: str, threshold: float,
     else:
         root = str(cache_dir())  # a fork-server worker keeps the environment of the moment the server started
         initializer, initargs = worker_initializer()  # workers end with this process
-        with ProcessPoolExecutor(max_workers=min(int(workers), len(decompose)), mp_context=_pool_context(),
-                                 initializer=initializer, initargs=initargs) as pool:
+        with ProcessPoolExecutor(max_workers=min(int(workers), len(decompose)), mp_context=_pool_context(), initializer=initializer, initargs=initargs) as pool:
             futures = {pool.submit(_decomposed, *task(digest, root)): digest for digest in decompose}
             try:
                 for future in as_completed(futures):
                     finished(futures[future], future.result())
             except BrokenProcessPool as error:
-                raise RuntimeError("a collision-piece worker process died (a CoACD crash, or a calling script "
-                                   "without `if __name__ == '__main__':`); run with one worker to see its error") from error
+                raise RuntimeError(
+                    "a collision-piece worker process died (a CoACD crash, or a calling script "
+                    "without `if __name__ == '__main__':`); run with one worker to see its error"
+                ) from error
             except BaseException:
                 for future in futures:
                     future.cancel()
@@ -142,8 +149,9 @@ def link_pieces(meshes: dict[str, trimesh.Trimesh], mode: str, threshold: float,
     return {link: pieces_of[link] for link in meshes}
 
 
-def _decomposed(vertices: np.ndarray, faces: np.ndarray, threshold: float, max_pieces: int, max_vertices: int,
-                cache_root: str | None) -> list[tuple[np.ndarray, np.ndarray]]:
+def _decomposed(
+    vertices: np.ndarray, faces: np.ndarray, threshold: float, max_pieces: int, max_vertices: int, cache_root: str | None
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """One mesh's thinned CoACD pieces as (vertices, faces) arrays, as `convex_pieces` makes them: the same code in
     this process and in a worker, which caches CoACD's pieces under the caller's cache folder (`cache_root`;
     None: this process's)."""
@@ -171,8 +179,7 @@ def _pool_context():
 # ------------------------------------------------------------------------------------------ measuring pieces
 
 
-def pieces_distances(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh], count: int = 20000,
-                     seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def pieces_distances(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh], count: int = 20000, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(uncovered, excess) distances in m between a mesh and its convex pieces.
 
     uncovered : for `count` seeded samples of the mesh surface, the distance to the union of the pieces (0 inside

@@ -54,8 +54,7 @@ class ClosingPlan:
     contact_points: int  # gendexgrasp: masked hand points (-1 for other controllers)
 
 
-def closing_plan(hand, q: np.ndarray, object_mesh: trimesh.Trimesh, controller: Controller,
-                 rng: np.random.Generator) -> ClosingPlan:
+def closing_plan(hand, q: np.ndarray, object_mesh: trimesh.Trimesh, controller: Controller, rng: np.random.Generator) -> ClosingPlan:
     """The protocol's closing plan for grasp pose q (9 + DoF,) of `hand` on `object_mesh` (object frame)."""
     q = np.asarray(q, dtype=np.float64)
     joints = q[9:].copy()
@@ -89,8 +88,7 @@ def downstream_links(hand) -> list[np.ndarray]:
         if link in joint_of_child:
             inherited.add(joint_of_child[link])
         ancestors[link] = inherited
-    return [np.array(sorted(index[link] for link in hand.link_names if j in ancestors[link]), dtype=np.int64)
-            for j in range(len(hand.all_joints))]
+    return [np.array(sorted(index[link] for link in hand.link_names if j in ancestors[link]), dtype=np.int64) for j in range(len(hand.all_joints))]
 
 
 def point_jacobian(hand, transforms: np.ndarray, joint: int, points: np.ndarray) -> np.ndarray:
@@ -139,8 +137,9 @@ def hand_surface_samples(hand, controller: Controller, rule: HandRule, rng: np.r
     return np.concatenate(points), np.concatenate(normals), np.concatenate(links).astype(np.int64)
 
 
-def gendexgrasp_delta(hand, q: np.ndarray, object_mesh: trimesh.Trimesh, controller: Controller, rule: HandRule,
-                      rng: np.random.Generator) -> tuple[np.ndarray, int]:
+def gendexgrasp_delta(
+    hand, q: np.ndarray, object_mesh: trimesh.Trimesh, controller: Controller, rule: HandRule, rng: np.random.Generator
+) -> tuple[np.ndarray, int]:
     """(delta (DoF,), number of masked hand points): GenDexGrasp's one Adam step (module docstring), on fresh
     hand and object samples drawn from `rng`."""
     local_points, local_normals, link_of = hand_surface_samples(hand, controller, rule, rng)
@@ -148,8 +147,16 @@ def gendexgrasp_delta(hand, q: np.ndarray, object_mesh: trimesh.Trimesh, control
     return adam_step_delta(hand, q, local_points, local_normals, link_of, np.asarray(object_points), controller, rule)
 
 
-def adam_step_delta(hand, q: np.ndarray, local_points: np.ndarray, local_normals: np.ndarray, link_of: np.ndarray,
-                    object_points: np.ndarray, controller: Controller, rule: HandRule) -> tuple[np.ndarray, int]:
+def adam_step_delta(
+    hand,
+    q: np.ndarray,
+    local_points: np.ndarray,
+    local_normals: np.ndarray,
+    link_of: np.ndarray,
+    object_points: np.ndarray,
+    controller: Controller,
+    rule: HandRule,
+) -> tuple[np.ndarray, int]:
     """The Adam step for given samples: hand points and normals (P, 3) in their link frames, link_of (P,) link
     indices, object_points (S, 3) in the object frame. Returns (delta (DoF,), masked point count)."""
     transforms = hand.link_transforms(q)[0]  # (L, 4, 4), object frame

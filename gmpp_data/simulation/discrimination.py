@@ -102,8 +102,7 @@ class RandomPoseSettings:
     tries: int = 50
 
 
-def random_pose(hand, interior: ObjectInterior, rng: np.random.Generator,
-                settings: RandomPoseSettings = RandomPoseSettings()) -> np.ndarray:
+def random_pose(hand, interior: ObjectInterior, rng: np.random.Generator, settings: RandomPoseSettings = RandomPoseSettings()) -> np.ndarray:
     """A collision-free pose near the object, without IK (module docstring): (9 + DoF,) q.
 
     The hand's surface samples at the drawn orientation and joints are centred on the object's bounding-box
@@ -159,11 +158,17 @@ FACTORS: tuple[Factor, ...] = (
     Factor("no closing step", "controller.step 0.5 -> 0 rad (hold q)", {"controller.step": 0.0}),
     Factor("smaller closing step", "controller.step 0.5 -> 0.1 rad", {"controller.step": 0.1}),
     Factor("larger closing step", "controller.step 0.5 -> 1.0 rad", {"controller.step": 1.0}),
-    Factor("effort caps / 10", "root drive efforts 100/50 N(m) -> 10/5, joint default 100 -> 10",
-           {"hand.root_effort": [10.0, 5.0, 5.0, 10.0, 10.0, 10.0], "hand.default_effort": 10.0}),
+    Factor(
+        "effort caps / 10",
+        "root drive efforts 100/50 N(m) -> 10/5, joint default 100 -> 10",
+        {"hand.root_effort": [10.0, 5.0, 5.0, 10.0, 10.0, 10.0], "hand.default_effort": 10.0},
+    ),
     Factor("compliant drives", "drives yield tau/K under load (hand.compliance)", {"hand.compliance": True}),
-    Factor("gravity on the object", "object weight m g (-z) after the closing, hand gravity-compensated",
-           {"physics.gravity": [0.0, 0.0, -9.81], "physics.gravity_bodies": "object", "physics.gravity_from": "test"}),
+    Factor(
+        "gravity on the object",
+        "object weight m g (-z) after the closing, hand gravity-compensated",
+        {"physics.gravity": [0.0, 0.0, -9.81], "physics.gravity_bodies": "object", "physics.gravity_from": "test"},
+    ),
     Factor("push x 4", "push 5000 -> 20000 N/m^3 x volume", {"push.force_scale": 20000.0}),
     Factor("no object damping", "object damping 10 / 100 1/s -> 0", {"object.linear_damping": 0.0, "object.angular_damping": 0.0}),
     Factor("penetration limit", "reject start poses deeper than 5 mm", {"penetration.reject": True}),

@@ -37,8 +37,9 @@ from gmpp_data.simulation.runner import (
 )
 
 
-def read_jobs(path: Path, assets: Path | None, hands: list[str] | None = None, objects: list[str] | None = None,
-              max_per_pair: int | None = None) -> tuple[list[GraspJob], int, dict[str, str]]:
+def read_jobs(
+    path: Path, assets: Path | None, hands: list[str] | None = None, objects: list[str] | None = None, max_per_pair: int | None = None
+) -> tuple[list[GraspJob], int, dict[str, str]]:
     """The grasps of a MultiDex file as jobs, validated against the hands and objects they name.
 
     Parameters
@@ -92,13 +93,22 @@ def _first_records(names: list[str]) -> list[tuple[int, str]]:
     return [(index, name) for name, index in first.items()]
 
 
-def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, seed: int = 0, workers: int = 1,
-                        hands: list[str] | None = None, objects: list[str] | None = None,
-                        max_per_pair: int | None = None, record_every: int = 0,
-                        on_stage: Callable[[str, int], None] | None = None,
-                        on_prepared: Callable[[str], None] | None = None,
-                        on_result: Callable[[dict], None] | None = None, ray: str | None = None,
-                        on_link: Callable[[str, str, int, int], None] | None = None) -> tuple[dict, list[dict]]:
+def evaluate_grasp_file(
+    path: Path,
+    assets: Path | None,
+    protocol: Protocol,
+    seed: int = 0,
+    workers: int = 1,
+    hands: list[str] | None = None,
+    objects: list[str] | None = None,
+    max_per_pair: int | None = None,
+    record_every: int = 0,
+    on_stage: Callable[[str, int], None] | None = None,
+    on_prepared: Callable[[str], None] | None = None,
+    on_result: Callable[[dict], None] | None = None,
+    ray: str | None = None,
+    on_link: Callable[[str, str, int, int], None] | None = None,
+) -> tuple[dict, list[dict]]:
     """Test every selected grasp of a MultiDex file under `protocol`, in `workers` processes or, with `ray` (a
     cluster address), as Ray tasks: the records are the same either way.
 
@@ -125,9 +135,15 @@ def evaluate_grasp_file(path: Path, assets: Path | None, protocol: Protocol, see
     records = run_grasps(jobs, settings, workers, on_result, ray=ray)
     finished = time.perf_counter()
     inputs = {
-        "grasps": {"path": str(Path(path).resolve()), "sha256": sha256_file(Path(path)), "records": total_records,
-                   "selected": len(jobs), "hands": sorted(hands) if hands else None,
-                   "objects": sorted(objects) if objects else None, "max_per_pair": max_per_pair},
+        "grasps": {
+            "path": str(Path(path).resolve()),
+            "sha256": sha256_file(Path(path)),
+            "records": total_records,
+            "selected": len(jobs),
+            "hands": sorted(hands) if hands else None,
+            "objects": sorted(objects) if objects else None,
+            "max_per_pair": max_per_pair,
+        },
         "assets": str(settings.assets) if settings.assets is not None else None,
         "hands": {name: hand_inputs(hand, files) for name, (hand, files) in sorted(prepared["hands"].items())},
         "objects": {name: object_inputs(asset, files) for name, (asset, files) in sorted(prepared["objects"].items())},

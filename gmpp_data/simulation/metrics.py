@@ -45,8 +45,7 @@ def success_rates(records: list[dict]) -> tuple[dict, dict]:
     """
     total, good = defaultdict(int), defaultdict(int)
     for record in records:
-        for key in ("overall", ("hand", record["hand"]), ("object", record["object"]),
-                    ("pair", record["hand"], record["object"])):
+        for key in ("overall", ("hand", record["hand"]), ("object", record["object"]), ("pair", record["hand"], record["object"])):
             total[key] += 1
             good[key] += bool(record["success"])
 

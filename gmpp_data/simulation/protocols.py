@@ -31,16 +31,22 @@ from gmpp_data.errors import ConfigError
 from gmpp_data.yaml_files import free_text, load_yaml_file, load_yaml_text
 
 PRESETS = ("gendexgrasp", "dro", "strict")
-DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
-              "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
+DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
 MAX_PROTOCOL_BYTES = 256 * 1024
 
 
-def _spec(doc: str, *, choices: tuple | None = None, low: float | None = None, high: float | None = None,
-          low_open: bool = False, optional: bool = False, length: int | None = None):
+def _spec(
+    doc: str,
+    *,
+    choices: tuple | None = None,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    optional: bool = False,
+    length: int | None = None,
+):
     """Field metadata used by the validator: allowed values, bounds (low exclusive when `low_open`)."""
-    return {"doc": doc, "choices": choices, "low": low, "high": high, "low_open": low_open, "optional": optional,
-            "length": length}
+    return {"doc": doc, "choices": choices, "low": low, "high": high, "low_open": low_open, "optional": optional, "length": length}
 
 
 def _field(doc: str, **spec):
@@ -62,49 +68,59 @@ class Physics:
     time_step: float = _field("s per pybullet step", low=1e-4, high=0.05)
     solver_iterations: int = _field("pybullet numSolverIterations (PGS)", low=1, high=1000)
     gravity: tuple = _field("m/s^2; both reference tests disable gravity", length=3)
-    friction_combine: str = _field("how the reference engine combines two friction coefficients: 'average' "
-                                   "(PhysX default) gives each body sqrt(mu) so that Bullet's product is mu; "
-                                   "'multiply' passes mu through", choices=("average", "multiply"))
-    gravity_bodies: str = _rule_field("all", "what gravity acts on: 'all' (the world's gravity) or 'object' (the object's "
-                                      "weight m g at its centre of mass every step; the hand is gravity-compensated, as a "
-                                      "hand on an arm whose controller carries its weight)", choices=("all", "object"))
-    gravity_from: str = _rule_field("start", "when gravity starts: 'start' (the first step) or 'test' (when the closing "
-                                    "phase ends: the hand closes on a supported object, then has to carry it)",
-                                    choices=("start", "test"))
+    friction_combine: str = _field(
+        "how the reference engine combines two friction coefficients: 'average' "
+        "(PhysX default) gives each body sqrt(mu) so that Bullet's product is mu; "
+        "'multiply' passes mu through",
+        choices=("average", "multiply"),
+    )
+    gravity_bodies: str = _rule_field(
+        "all",
+        "what gravity acts on: 'all' (the world's gravity) or 'object' (the object's "
+        "weight m g at its centre of mass every step; the hand is gravity-compensated, as a "
+        "hand on an arm whose controller carries its weight)",
+        choices=("all", "object"),
+    )
+    gravity_from: str = _rule_field(
+        "start",
+        "when gravity starts: 'start' (the first step) or 'test' (when the closing phase ends: the hand closes on a supported object, then has to carry it)",
+        choices=("start", "test"),
+    )
 
 
 @dataclass(frozen=True)
 class HandSettings:
     """How the hand is built and driven."""
 
-    root: str = _field("movable: 6 PD-driven virtual joints (x, y, z, then intrinsic X, Y, Z "
-                       "rotations) from a fixed world link, as the IsaacGym tests; fixed: the root is welded",
-                       choices=("movable", "fixed"))
-    collision: str = _field("collision geometry of every link that has a URDF <collision>, made from its "
-                            "visual mesh: coacd pieces, one convex hull, the URDF's own, or none",
-                            choices=("coacd", "hull", "urdf", "none"))
+    root: str = _field(
+        "movable: 6 PD-driven virtual joints (x, y, z, then intrinsic X, Y, Z "
+        "rotations) from a fixed world link, as the IsaacGym tests; fixed: the root is welded",
+        choices=("movable", "fixed"),
+    )
+    collision: str = _field(
+        "collision geometry of every link that has a URDF <collision>, made from its visual mesh: coacd pieces, one convex hull, the URDF's own, or none",
+        choices=("coacd", "hull", "urdf", "none"),
+    )
     coacd_threshold: float = _field("CoACD concavity threshold for link meshes", low=0.0, high=1.0, low_open=True)
     coacd_max_pieces: int = _field("cap on CoACD pieces per link, -1 for none", low=-1)
-    hull_tolerance: float = _field("m; a link whose convex hull is within this of its mesh uses the hull "
-                                   "alone (no CoACD run)", low=0.0)
-    max_hull_vertices: int = _field("vertices per convex piece after thinning (Bullet's cost grows with them)",
-                                    low=8)
+    hull_tolerance: float = _field("m; a link whose convex hull is within this of its mesh uses the hull alone (no CoACD run)", low=0.0)
+    max_hull_vertices: int = _field("vertices per convex piece after thinning (Bullet's cost grows with them)", low=8)
     density: float = _field("kg/m^3 of the link collision volume (mass and inertia)", low=0.0, low_open=True)
-    min_link_mass: float = _field("kg; lighter links (and links without collisions) get this mass",
-                                  low=0.0, low_open=True)
+    min_link_mass: float = _field("kg; lighter links (and links without collisions) get this mass", low=0.0, low_open=True)
     friction: float = _field("friction coefficient of hand shapes as the reference engine sees it", low=0.0)
     stiffness: float = _field("reference PD stiffness (N m/rad or N/m), all DoFs", low=0.0, low_open=True)
     damping: float = _field("reference PD damping (N m s/rad or N s/m), all DoFs", low=0.0, low_open=True)
-    max_velocity: float | None = _field("rad/s (m/s) cap of every drive; null: the URDF velocity",
-                                        low=0.0, low_open=True, optional=True)
+    max_velocity: float | None = _field("rad/s (m/s) cap of every drive; null: the URDF velocity", low=0.0, low_open=True, optional=True)
     default_effort: float = _field("N m (N) for joints whose URDF gives no effort", low=0.0, low_open=True)
     root_effort: tuple = _field("N (x, y, z) and N m (X, Y, Z) caps of the virtual root drives", length=6)
     self_collision: bool = _field("collide hand links with each other (non-adjacent pairs)")
-    clamp_to_limits: bool = _field("clamp the initial joint values into the URDF limits (the limits would "
-                                   "push them there anyway)")
-    compliance: bool = _rule_field(False, "drives yield under load like IsaacGym's implicit PD (D qdot = K (target - q) "
-                                   "- tau, tau the drive's torque of the previous step: a steady load F moves a joint F/K "
-                                   "off its target) instead of holding the target until the effort cap")
+    clamp_to_limits: bool = _field("clamp the initial joint values into the URDF limits (the limits would push them there anyway)")
+    compliance: bool = _rule_field(
+        False,
+        "drives yield under load like IsaacGym's implicit PD (D qdot = K (target - q) "
+        "- tau, tau the drive's torque of the previous step: a steady load F moves a joint F/K "
+        "off its target) instead of holding the target until the effort cap",
+    )
 
 
 @dataclass(frozen=True)
@@ -112,22 +128,22 @@ class ObjectSettings:
     """How the object is built."""
 
     collision: str = _field("coacd pieces or one convex hull", choices=("coacd", "hull"))
-    coacd_threshold: float = _field("CoACD concavity threshold for the object", low=0.0, high=1.0,
-                                    low_open=True)
+    coacd_threshold: float = _field("CoACD concavity threshold for the object", low=0.0, high=1.0, low_open=True)
     coacd_max_pieces: int = _field("cap on CoACD pieces, -1 for none", low=-1)
-    hull_tolerance: float = _field("m; an object within this of its convex hull uses the hull alone",
-                                   low=0.0)
+    hull_tolerance: float = _field("m; an object within this of its convex hull uses the hull alone", low=0.0)
     max_hull_vertices: int = _field("vertices per convex piece after thinning", low=8)
-    density: float = _field("kg/m^3; mass = density x volume of the convex pieces (as IsaacGym's "
-                            "override_com/override_inertia)", low=0.0, low_open=True)
+    density: float = _field("kg/m^3; mass = density x volume of the convex pieces (as IsaacGym's override_com/override_inertia)", low=0.0, low_open=True)
     friction: float = _field("friction coefficient of the object as the reference engine sees it", low=0.0)
     linear_damping: float = _field("1/s, PhysX-style: v <- v (1 - c h) per PhysX step h", low=0.0)
     angular_damping: float = _field("1/s, same law for the angular velocity", low=0.0)
-    damping_time_step: float = _field("s, the PhysX step h the damping law is discretised at (IsaacGym "
-                                      "dt 1/60 with its default 2 substeps)", low=0.0, low_open=True)
-    damping_during: str = _rule_field("all", "when the object's damping acts: 'all' steps, or only the 'closing' phase "
-                                      "(the object settles into the closing hand; the test itself is undamped)",
-                                      choices=("all", "closing"))
+    damping_time_step: float = _field(
+        "s, the PhysX step h the damping law is discretised at (IsaacGym dt 1/60 with its default 2 substeps)", low=0.0, low_open=True
+    )
+    damping_during: str = _rule_field(
+        "all",
+        "when the object's damping acts: 'all' steps, or only the 'closing' phase (the object settles into the closing hand; the test itself is undamped)",
+        choices=("all", "closing"),
+    )
 
 
 @dataclass(frozen=True)
@@ -137,36 +153,39 @@ class HandRule:
     points_per_link: int | None = _rule_field(None, "gendexgrasp: surface samples per link", low=1, optional=True)
     frozen_joints: tuple = _rule_field((), "joints the closing step never moves")
     volume_links: dict = _rule_field({}, "gendexgrasp: link -> constant normal; the link is sampled inside its volume")
-    link_direction: tuple | None = _rule_field(None, "dro: the link-frame direction l of the finger (u = axis x l)",
-                                          optional=True, length=3)
+    link_direction: tuple | None = _rule_field(None, "dro: the link-frame direction l of the finger (u = axis x l)", optional=True, length=3)
     joint_directions: dict = _rule_field({}, "dro: joint -> l overriding link_direction for that joint")
-    style: str = _rule_field("standard", "dro: 'standard' (open toward lower) or 'robotiq' (DRO's Robotiq branch)",
-                        choices=("standard", "robotiq"))
+    style: str = _rule_field("standard", "dro: 'standard' (open toward lower) or 'robotiq' (DRO's Robotiq branch)", choices=("standard", "robotiq"))
 
 
 @dataclass(frozen=True)
 class Controller:
     """The closing phase: how the grasp is closed before the push test."""
 
-    kind: str = _field("gendexgrasp: one Adam step of the joints along the hand normals near the "
-                       "object; dro: start at 'outer', drive to 'inner'; hold: drive to q itself",
-                       choices=("gendexgrasp", "dro", "hold"))
+    kind: str = _field(
+        "gendexgrasp: one Adam step of the joints along the hand normals near the object; dro: start at 'outer', drive to 'inner'; hold: drive to q itself",
+        choices=("gendexgrasp", "dro", "hold"),
+    )
     duration: float = _field("s of closing before the push test", low=0.0)
     # the keys below belong to one controller kind; a protocol may leave out another kind's (reference values)
     step: float = _rule_field(0.5, "gendexgrasp: Adam learning rate, i.e. rad per moved joint", low=0.0)
-    contact_threshold: float = _rule_field(0.005, "gendexgrasp: m, hand points this close to the object push",
-                                           low=0.0, low_open=True)
+    contact_threshold: float = _rule_field(0.005, "gendexgrasp: m, hand points this close to the object push", low=0.0, low_open=True)
     object_points: int = _rule_field(2048, "gendexgrasp: object surface samples for the contact mask", low=1)
     points_per_link: int = _rule_field(128, "gendexgrasp: hand surface samples per link", low=1)
     volume_points: int = _rule_field(1024, "gendexgrasp: rejection samples inside a volume link", low=1)
-    normal_mode: str = _rule_field("gdg_bug", "gendexgrasp: 'gdg_bug' reproduces R_g (R_L n + t_L) (homogeneous "
-                                   "normal moved by the link translation); 'true' uses R_g R_L n",
-                                   choices=("gdg_bug", "true"))
+    normal_mode: str = _rule_field(
+        "gdg_bug",
+        "gendexgrasp: 'gdg_bug' reproduces R_g (R_L n + t_L) (homogeneous normal moved by the link translation); 'true' uses R_g R_L n",
+        choices=("gdg_bug", "true"),
+    )
     outer_fraction: float = _rule_field(0.25, "dro: start this fraction of the way to the opening limit", low=0.0)
     inner_fraction: float = _rule_field(0.15, "dro: target this fraction of the way to the closing limit", low=0.0)
     hands: dict = _rule_field({}, "hand name -> HandRule")
-    settle: float = _rule_field(0.0, "s after the closing phase without any push (gravity on, when the test has it) before the "
-                                "first window starts: the object may settle into the grasp", low=0.0)
+    settle: float = _rule_field(
+        0.0,
+        "s after the closing phase without any push (gravity on, when the test has it) before the first window starts: the object may settle into the grasp",
+        low=0.0,
+    )
 
     def rule(self, hand_name: str) -> HandRule:
         return self.hands.get(hand_name, HandRule())
@@ -176,26 +195,26 @@ class Controller:
 class Push:
     """The disturbance: a constant force along each direction in turn, re-applied every step."""
 
-    force_rule: str = _field("per_volume: F = force_scale x mesh volume (GenDexGrasp); per_mass: "
-                             "F = force_scale x mass (DRO-Grasp)", choices=("per_volume", "per_mass"))
+    force_rule: str = _field(
+        "per_volume: F = force_scale x mesh volume (GenDexGrasp); per_mass: F = force_scale x mass (DRO-Grasp)", choices=("per_volume", "per_mass")
+    )
     force_scale: float = _field("N/m^3 (per_volume) or m/s^2 (per_mass)", low=0.0)
     directions: tuple = _field("order of the six pushes; no reset between")
     duration: float = _field("s per direction", low=0.0, low_open=True)
-    force_point: str = _field("where the force acts: the object frame origin (IsaacGym rigid-body "
-                              "position) or its centre of mass", choices=("origin", "com"))
+    force_point: str = _field("where the force acts: the object frame origin (IsaacGym rigid-body position) or its centre of mass", choices=("origin", "com"))
 
 
 @dataclass(frozen=True)
 class Criterion:
     """When a grasp succeeds."""
 
-    kind: str = _field("per_window: every push window moves the object less than threshold; "
-                       "net: the end of the last window is within threshold of the start of the first",
-                       choices=("per_window", "net"))
+    kind: str = _field(
+        "per_window: every push window moves the object less than threshold; net: the end of the last window is within threshold of the start of the first",
+        choices=("per_window", "net"),
+    )
     threshold: float = _field("m", low=0.0, low_open=True)
     inclusive: bool = _field("pass at exactly threshold (<=, DRO) or not (<, GenDexGrasp)")
-    max_final_distance: float | None = _field("m; also require |end position| <= this (DRO filter mode)",
-                                              low=0.0, low_open=True, optional=True)
+    max_final_distance: float | None = _field("m; also require |end position| <= this (DRO filter mode)", low=0.0, low_open=True, optional=True)
 
 
 @dataclass(frozen=True)
@@ -207,8 +226,15 @@ class PenetrationSettings:
     reject: bool = _field("count flagged grasps as failures")
 
 
-SECTIONS = {"physics": Physics, "hand": HandSettings, "object": ObjectSettings, "controller": Controller,
-            "push": Push, "criterion": Criterion, "penetration": PenetrationSettings}
+SECTIONS = {
+    "physics": Physics,
+    "hand": HandSettings,
+    "object": ObjectSettings,
+    "controller": Controller,
+    "push": Push,
+    "criterion": Criterion,
+    "penetration": PenetrationSettings,
+}
 TOP_KEYS = {"name", "version", "description", "reference", "extends", *SECTIONS}
 
 
@@ -235,8 +261,7 @@ class Protocol:
 
     def to_dict(self) -> dict:
         """Every parameter, as plain JSON-friendly data (tuples become lists)."""
-        data = {"name": self.name, "version": self.version, "description": self.description,
-                "reference": self.reference}
+        data = {"name": self.name, "version": self.version, "description": self.description, "reference": self.reference}
         for section in SECTIONS:
             data[section] = plain_data(asdict(getattr(self, section)))
         return data
@@ -364,8 +389,14 @@ def _build_protocol(data: dict, source: str, overrides: dict) -> Protocol:
         if not isinstance(value, dict):
             raise ConfigError(f"{source}: section '{section}' must be a mapping")
         sections[section] = _build_section(cls, value, f"{source}: {section}")
-    protocol = Protocol(name=name, version=version, description=free_text(data.get("description"), f"{source}: description"),
-                        reference=free_text(data.get("reference"), f"{source}: reference"), source=source, **sections)
+    protocol = Protocol(
+        name=name,
+        version=version,
+        description=free_text(data.get("description"), f"{source}: description"),
+        reference=free_text(data.get("reference"), f"{source}: reference"),
+        source=source,
+        **sections,
+    )
     _check_consistency(protocol, source)
     return protocol
 
@@ -439,8 +470,7 @@ def _check_value(name: str, value, hint, meta: dict, where: str):
             raise ConfigError(f"{where}: must be a mapping, got {value!r}")
         out = {}
         for key, vector in value.items():
-            if not (isinstance(vector, (list, tuple)) and len(vector) == 3
-                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vector)):
+            if not (isinstance(vector, (list, tuple)) and len(vector) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vector)):
                 raise ConfigError(f"{where}.{key}: must be a 3-vector")
             out[str(key)] = tuple(float(v) for v in vector)
         return out

@@ -27,6 +27,8 @@ RESULTS_FORMAT = "gmpp-simulation-results"
 RESULTS_VERSION = 1
 TRAJECTORY_FORMAT = "gmpp-simulation-trajectories"
 TRAJECTORY_VERSION = 1
+
+
 def hand_inputs(hand, files) -> dict:
     """Provenance of one hand: its source URDF, normalised text, meshes and generated simulation URDF."""
     from gmpp_data.hands.catalog import hand_record
@@ -62,8 +64,7 @@ def object_inputs(asset, files) -> dict:
     }
 
 
-def build_results(protocol, records: list[dict], q_of: dict[int, np.ndarray], inputs: dict, seed: int,
-                  run: dict) -> dict:
+def build_results(protocol, records: list[dict], q_of: dict[int, np.ndarray], inputs: dict, seed: int, run: dict) -> dict:
     """The results document (module docstring). `records` are `simulate_grasp` records with index, hand and
     object; `q_of` maps a record index to its input q (for diversity)."""
     rates, counts = success_rates(records)
@@ -71,9 +72,14 @@ def build_results(protocol, records: list[dict], q_of: dict[int, np.ndarray], in
     return {
         "format": RESULTS_FORMAT,
         "format_version": RESULTS_VERSION,
-        "protocol": {"name": protocol.name, "version": protocol.version, "source": protocol.source,
-                     "sha256": protocol.sha256, "parameters": protocol.to_dict(),
-                     "derived": protocol.derived()},
+        "protocol": {
+            "name": protocol.name,
+            "version": protocol.version,
+            "source": protocol.source,
+            "sha256": protocol.sha256,
+            "parameters": protocol.to_dict(),
+            "derived": protocol.derived(),
+        },
         "seed": int(seed),
         "versions": package_versions(),
         "inputs": inputs,
@@ -104,8 +110,7 @@ def trajectory_path(results_path: Path) -> Path:
     return results_path.with_name(results_path.stem + ".trajectories.h5")
 
 
-def write_trajectories(path: Path, records: list[dict], hands: dict, protocol, record_every: int,
-                       results_name: str = "") -> None:
+def write_trajectories(path: Path, records: list[dict], hands: dict, protocol, record_every: int, results_name: str = "") -> None:
     """HDF5 trajectories of every record that carries one (layout: docs/simulation.md), atomically.
 
     hands : {hand name: Hand} for the link names.
@@ -114,13 +119,19 @@ def write_trajectories(path: Path, records: list[dict], hands: dict, protocol, r
 
     def write(target: str) -> None:
         with h5py.File(target, "w") as h5:
-            h5.attrs.update({
-                "format": TRAJECTORY_FORMAT, "format_version": TRAJECTORY_VERSION, "results": results_name,
-                "protocol": protocol.name, "protocol_version": protocol.version,
-                "time_step": protocol.physics.time_step, "record_every": record_every,
-                "pose": "position xyz (m) + quaternion xyzw, in the object's initial frame",
-                "phases": json.dumps(["closing"] + [f"push {d}" for d in protocol.push.directions]),
-            })
+            h5.attrs.update(
+                {
+                    "format": TRAJECTORY_FORMAT,
+                    "format_version": TRAJECTORY_VERSION,
+                    "results": results_name,
+                    "protocol": protocol.name,
+                    "protocol_version": protocol.version,
+                    "time_step": protocol.physics.time_step,
+                    "record_every": record_every,
+                    "pose": "position xyz (m) + quaternion xyzw, in the object's initial frame",
+                    "phases": json.dumps(["closing"] + [f"push {d}" for d in protocol.push.directions]),
+                }
+            )
             for name, hand in sorted(hands.items()):
                 group = h5.create_group(f"hands/{name}")
                 group.create_dataset("link_names", data=np.array(hand.link_names, dtype=h5py.string_dtype()))
@@ -129,8 +140,7 @@ def write_trajectories(path: Path, records: list[dict], hands: dict, protocol, r
                 if trajectory is None:
                     continue
                 group = h5.create_group(f"grasps/{record['index']:06d}")
-                group.attrs.update({"index": record["index"], "hand": record["hand"], "object": record["object"],
-                                    "success": bool(record["success"])})
+                group.attrs.update({"index": record["index"], "hand": record["hand"], "object": record["object"], "success": bool(record["success"])})
                 for key, array in trajectory.as_arrays().items():
                     group.create_dataset(key, data=array, compression="gzip" if array.size > 1024 else None)
 

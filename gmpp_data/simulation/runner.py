@@ -61,9 +61,12 @@ class Trajectory:
     link_poses: list
 
     def as_arrays(self) -> dict[str, np.ndarray]:
-        return {"time": np.asarray(self.time, dtype=np.float64), "phase": np.asarray(self.phase, dtype=np.int8),
-                "object_pose": np.asarray(self.object_pose, dtype=np.float64).reshape(-1, 7),
-                "link_poses": np.asarray(self.link_poses, dtype=np.float64)}
+        return {
+            "time": np.asarray(self.time, dtype=np.float64),
+            "phase": np.asarray(self.phase, dtype=np.int8),
+            "object_pose": np.asarray(self.object_pose, dtype=np.float64).reshape(-1, 7),
+            "link_poses": np.asarray(self.link_poses, dtype=np.float64),
+        }
 
 
 def grasp_seed(seed: int, index: int) -> np.random.Generator:
@@ -84,10 +87,20 @@ def _json(value):
     return [float(v) if np.isfinite(v) else None for v in array.tolist()]
 
 
-def simulate_grasp(scene: BulletScene, protocol: Protocol, q: np.ndarray | None, hand=None, hand_files: HandFiles | None = None,
-                   object_asset=None, object_files: ObjectFiles | None = None, interior: ObjectInterior | None = None,
-                   rng: np.random.Generator | None = None, record_every: int = 0, fix_object: bool = False,
-                   stop_on_failure: bool = False) -> dict:
+def simulate_grasp(
+    scene: BulletScene,
+    protocol: Protocol,
+    q: np.ndarray | None,
+    hand=None,
+    hand_files: HandFiles | None = None,
+    object_asset=None,
+    object_files: ObjectFiles | None = None,
+    interior: ObjectInterior | None = None,
+    rng: np.random.Generator | None = None,
+    record_every: int = 0,
+    fix_object: bool = False,
+    stop_on_failure: bool = False,
+) -> dict:
     """Test one grasp (module docstring) and return its record (plain JSON data; a `Trajectory` under the
     private key ``_trajectory`` when `record_every` > 0).
 
@@ -145,8 +158,12 @@ def simulate_grasp(scene: BulletScene, protocol: Protocol, q: np.ndarray | None,
             start = clamped
         scene.set_hand_state(q, start)
         scene.drive(np.concatenate([scene.root_values(q), plan.target]))
-        record["controller"] = {"moved_joints": list(plan.moved), "contact_points": plan.contact_points,
-                                "start": start.tolist(), "target": plan.target.tolist()}
+        record["controller"] = {
+            "moved_joints": list(plan.moved),
+            "contact_points": plan.contact_points,
+            "start": start.tolist(),
+            "target": plan.target.tolist(),
+        }
     snapshot(0)
     origin = scene.object_pose()[0]
     run(protocol.steps(protocol.controller.duration), 0)
@@ -164,8 +181,14 @@ def simulate_grasp(scene: BulletScene, protocol: Protocol, q: np.ndarray | None,
         displacement = end - position
         distance = float(np.linalg.norm(displacement))
         distances.append(distance)
-        windows.append({"direction": direction, "displacement": _json(displacement), "distance": _json(distance),
-                        "passed": _passes(distance, criterion.threshold, criterion.inclusive)})
+        windows.append(
+            {
+                "direction": direction,
+                "displacement": _json(displacement),
+                "distance": _json(distance),
+                "passed": _passes(distance, criterion.threshold, criterion.inclusive),
+            }
+        )
         position = end
         if stop_on_failure and criterion.kind == "per_window" and not windows[-1]["passed"]:
             break
@@ -182,18 +205,20 @@ def simulate_grasp(scene: BulletScene, protocol: Protocol, q: np.ndarray | None,
     success = held
     if protocol.penetration.reject and record.get("penetration", {}).get("flagged"):
         success = False
-    record.update({
-        "success": bool(success),
-        "held": bool(held),
-        "closing_displacement": _json(closed - origin),
-        "settle_displacement": _json(first - closed),
-        "windows": windows,
-        "max_window_distance": _json(max(d if np.isfinite(d) else np.inf for d in distances)),
-        "net_displacement": _json(net),
-        "net_distance": _json(net_distance),
-        "final_position": _json(position),
-        "force": float(np.linalg.norm(scene.push_force(object_files, protocol.push.directions[0]))),
-    })
+    record.update(
+        {
+            "success": bool(success),
+            "held": bool(held),
+            "closing_displacement": _json(closed - origin),
+            "settle_displacement": _json(first - closed),
+            "windows": windows,
+            "max_window_distance": _json(max(d if np.isfinite(d) else np.inf for d in distances)),
+            "net_displacement": _json(net),
+            "net_distance": _json(net_distance),
+            "final_position": _json(position),
+            "force": float(np.linalg.norm(scene.push_force(object_files, protocol.push.directions[0]))),
+        }
+    )
     if trajectory is not None:
         record["_trajectory"] = trajectory
     return record
@@ -218,8 +243,7 @@ class RunSettings:
         return dict(self.hand_sources).get(name, name)
 
 
-def load_hand_files(name: str, settings: RunSettings, workers: int = 1,
-                    on_link: Callable[[str, int, int], None] | None = None):
+def load_hand_files(name: str, settings: RunSettings, workers: int = 1, on_link: Callable[[str, int, int], None] | None = None):
     """(Hand, HandFiles) of a hand name under the run's protocol (files built or found in the cache; a build
     spreads the links' collision pieces over `workers` processes and reports on_link(link, done, total))."""
     hand = load_hand(settings.hand_source(name), settings.assets)
@@ -254,9 +278,19 @@ class _Worker:
     def run(self, job: GraspJob) -> dict:
         hand, hand_files = self.hand(job.hand)
         asset, object_files, interior = self.object(job.object)
-        record = simulate_grasp(self.scene, self.settings.protocol, np.asarray(job.q, dtype=np.float64), hand,
-                                hand_files, asset, object_files, interior, grasp_seed(self.settings.seed, job.index),
-                                self.settings.record_every, stop_on_failure=self.settings.stop_on_failure)
+        record = simulate_grasp(
+            self.scene,
+            self.settings.protocol,
+            np.asarray(job.q, dtype=np.float64),
+            hand,
+            hand_files,
+            asset,
+            object_files,
+            interior,
+            grasp_seed(self.settings.seed, job.index),
+            self.settings.record_every,
+            stop_on_failure=self.settings.stop_on_failure,
+        )
         return {"index": job.index, "hand": job.hand, "object": job.object, **record}
 
 
@@ -277,8 +311,13 @@ def _run_in_worker(job: GraspJob) -> dict:
     return _WORKER.run(job)
 
 
-def prepare_assets(jobs: list[GraspJob], settings: RunSettings, on_item: Callable[[str], None] | None = None,
-                   workers: int = 1, on_link: Callable[[str, str, int, int], None] | None = None) -> dict:
+def prepare_assets(
+    jobs: list[GraspJob],
+    settings: RunSettings,
+    on_item: Callable[[str], None] | None = None,
+    workers: int = 1,
+    on_link: Callable[[str, str, int, int], None] | None = None,
+) -> dict:
     """Load every hand and object of `jobs` and build their files (before the simulation workers start, so
     they only read the cache; a hand's collision pieces use `workers` processes and report on_link(hand, link,
     done, total)). Returns {"hands": {name: (Hand, HandFiles)}, "objects": {name: (asset, ObjectFiles)}}."""
@@ -295,8 +334,9 @@ def prepare_assets(jobs: list[GraspJob], settings: RunSettings, on_item: Callabl
     return out
 
 
-def run_grasps(jobs: list[GraspJob], settings: RunSettings, workers: int = 1,
-               on_result: Callable[[dict], None] | None = None, ray: str | None = None) -> list[dict]:
+def run_grasps(
+    jobs: list[GraspJob], settings: RunSettings, workers: int = 1, on_result: Callable[[dict], None] | None = None, ray: str | None = None
+) -> list[dict]:
     """Test every job; records come back in job order whatever the worker count or the cluster.
 
     workers = 1 runs in this process; more start that many processes (forked from a fork server, each with its
@@ -316,16 +356,19 @@ def run_grasps(jobs: list[GraspJob], settings: RunSettings, workers: int = 1,
         finally:
             worker.scene.close()
     else:
-        tasks = pmap(_run_in_worker, [(job,) for job in jobs], workers, ray, initializer=_init_worker, initargs=(settings,),
-                     context=None if ray else _worker_context())
+        tasks = pmap(
+            _run_in_worker, [(job,) for job in jobs], workers, ray, initializer=_init_worker, initargs=(settings,), context=None if ray else _worker_context()
+        )
         try:
             for _, record in tasks:
                 records[record["index"]] = record
                 if on_result:
                     on_result(record)
         except BrokenProcessPool as error:
-            raise RuntimeError("a simulation worker process died (a pybullet crash, or a calling script without "
-                               "`if __name__ == '__main__':`); run with one worker to see its error") from error
+            raise RuntimeError(
+                "a simulation worker process died (a pybullet crash, or a calling script without "
+                "`if __name__ == '__main__':`); run with one worker to see its error"
+            ) from error
     return [records[job.index] for job in jobs]
 
 

@@ -88,8 +88,9 @@ def hand_mesh_hashes(hand) -> dict[str, str]:
     return {path: sha256_file(Path(path)) for path in paths}
 
 
-def build_hand_urdf(hand, settings: HandSettings, root: str | None = None, workers: int = 1,
-                    on_link: Callable[[str, int, int], None] | None = None) -> HandFiles:
+def build_hand_urdf(
+    hand, settings: HandSettings, root: str | None = None, workers: int = 1, on_link: Callable[[str, int, int], None] | None = None
+) -> HandFiles:
     """Write (or find in the cache) the simulation URDF of `hand` (see the module docstring).
 
     Parameters
@@ -102,25 +103,36 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None, worke
     """
     root = root or settings.root
     meshes = hand_mesh_hashes(hand)
-    shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
-                                                  "hull_tolerance", "max_hull_vertices", "density", "min_link_mass")}
+    shaping = {
+        k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces", "hull_tolerance", "max_hull_vertices", "density", "min_link_mass")
+    }
     key = _key({"format": SCENE_FORMAT, "urdf": hand.urdf_text, "meshes": meshes, "root": root, **shaping})
     folder = cache_dir("simulation", "hands", f"{safe_name(hand.name)}-{key[:20]}")
     urdf, meta_path = folder / "hand.urdf", folder / "meta.json"
     if urdf.is_file() and meta_path.is_file():
         try:
             meta = json.loads(meta_path.read_text())
-            return HandFiles(hand.name, urdf, sha256_file(urdf), root, settings.collision, meta["pieces"],
-                             meta["masses"], meshes)
+            return HandFiles(hand.name, urdf, sha256_file(urdf), root, settings.collision, meta["pieces"], meta["masses"], meshes)
         except (OSError, ValueError, KeyError):
             pass  # rebuilt below
     tree = etree.fromstring(hand.urdf_text.encode())
     collided = {}  # links whose URDF collision becomes convex pieces of their visual mesh
     if settings.collision in ("coacd", "hull"):
-        collided = {link.get("name"): hand.link_meshes[link.get("name")] for link in tree.findall("link")
-                    if link.findall("collision") and hand.link_meshes.get(link.get("name")) is not None}
-    pieces_by_link = link_pieces(collided, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
-                                 settings.hull_tolerance, settings.max_hull_vertices, workers=workers, on_link=on_link)
+        collided = {
+            link.get("name"): hand.link_meshes[link.get("name")]
+            for link in tree.findall("link")
+            if link.findall("collision") and hand.link_meshes.get(link.get("name")) is not None
+        }
+    pieces_by_link = link_pieces(
+        collided,
+        settings.collision,
+        settings.coacd_threshold,
+        settings.coacd_max_pieces,
+        settings.hull_tolerance,
+        settings.max_hull_vertices,
+        workers=workers,
+        on_link=on_link,
+    )
     pieces_of, masses = {}, {}
     for link in tree.findall("link"):
         name = link.get("name")
@@ -152,8 +164,7 @@ def build_hand_urdf(hand, settings: HandSettings, root: str | None = None, worke
     text = etree.tostring(tree, xml_declaration=True, pretty_print=True, encoding="utf-8")
     atomic_write(meta_path, json.dumps({"hand": hand.name, "pieces": pieces_of, "masses": masses}, indent=1).encode())
     atomic_write(urdf, text)  # last: an existing URDF always refers to complete pieces
-    return HandFiles(hand.name, urdf, hashlib.sha256(text).hexdigest(), root, settings.collision, pieces_of,
-                     masses, meshes)
+    return HandFiles(hand.name, urdf, hashlib.sha256(text).hexdigest(), root, settings.collision, pieces_of, masses, meshes)
 
 
 def _append_collision(link, filename: str, name: str) -> None:
@@ -189,8 +200,7 @@ def _inertial_element(mass, com, rpy, diagonal):
     inertial = etree.Element("inertial")
     etree.SubElement(inertial, "origin", xyz=" ".join(map(f, com)), rpy=" ".join(map(f, rpy)))
     etree.SubElement(inertial, "mass", value=f(mass))
-    etree.SubElement(inertial, "inertia", ixx=f(diagonal[0]), ixy="0", ixz="0", iyy=f(diagonal[1]), iyz="0",
-                     izz=f(diagonal[2]))
+    etree.SubElement(inertial, "inertia", ixx=f(diagonal[0]), ixy="0", ixz="0", iyy=f(diagonal[1]), iyz="0", izz=f(diagonal[2]))
     return inertial
 
 
@@ -204,8 +214,7 @@ def _prepend_movable_root(tree, hand_root: str) -> None:
         inertial = etree.SubElement(link, "inertial")
         etree.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
         etree.SubElement(inertial, "mass", value=f(_DUMMY_MASS))
-        etree.SubElement(inertial, "inertia", ixx=f(_DUMMY_INERTIA), ixy="0", ixz="0", iyy=f(_DUMMY_INERTIA),
-                         iyz="0", izz=f(_DUMMY_INERTIA))
+        etree.SubElement(inertial, "inertia", ixx=f(_DUMMY_INERTIA), ixy="0", ixz="0", iyy=f(_DUMMY_INERTIA), iyz="0", izz=f(_DUMMY_INERTIA))
         tree.insert(position, link)
         position += 1
     for i, (joint_name, axis) in enumerate(zip(ROOT_JOINTS, ROOT_AXES)):
@@ -247,8 +256,7 @@ class ObjectFiles:
 def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFiles:
     """Write (or find in the cache) the object's one-link URDF with the protocol's collision pieces and mass."""
     stats = mesh_statistics(asset.mesh)
-    shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces",
-                                                  "hull_tolerance", "max_hull_vertices", "density")}
+    shaping = {k: getattr(settings, k) for k in ("collision", "coacd_threshold", "coacd_max_pieces", "hull_tolerance", "max_hull_vertices", "density")}
     key = _key({"format": SCENE_FORMAT, "source": asset.sha256, "name": asset.name, **shaping})
     folder = cache_dir("simulation", "objects", f"{safe_name(asset.name)}-{key[:20]}")
     meta_path = folder / "meta.json"
@@ -257,13 +265,23 @@ def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFil
             meta = json.loads(meta_path.read_text())
             urdf = folder / meta["urdf"]
             if urdf.is_file():
-                return ObjectFiles(asset.name, urdf, sha256_file(urdf), asset.sha256, meta["mass"],
-                                   meta["pieces_volume"], stats["volume"], stats["volume_source"],
-                                   stats["is_watertight"], meta["n_pieces"])
+                return ObjectFiles(
+                    asset.name,
+                    urdf,
+                    sha256_file(urdf),
+                    asset.sha256,
+                    meta["mass"],
+                    meta["pieces_volume"],
+                    stats["volume"],
+                    stats["volume_source"],
+                    stats["is_watertight"],
+                    meta["n_pieces"],
+                )
         except (OSError, ValueError, KeyError):
             pass
-    pieces = convex_pieces(asset.mesh, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces,
-                           settings.hull_tolerance, settings.max_hull_vertices)
+    pieces = convex_pieces(
+        asset.mesh, settings.collision, settings.coacd_threshold, settings.coacd_max_pieces, settings.hull_tolerance, settings.max_hull_vertices
+    )
     pieces_volume = float(sum(piece.volume for piece in pieces))
     if not pieces_volume > 0:
         raise AssetError(f"object '{asset.name}': its convex pieces have no volume")
@@ -271,5 +289,6 @@ def build_object_urdf(asset: ObjectAsset, settings: ObjectSettings) -> ObjectFil
     urdf = write_decomposed_urdf(asset, folder, mass=mass, pieces=pieces)
     meta = {"urdf": urdf.name, "mass": mass, "pieces_volume": pieces_volume, "n_pieces": len(pieces)}
     atomic_write(meta_path, json.dumps(meta, indent=1).encode())
-    return ObjectFiles(asset.name, urdf, sha256_file(urdf), asset.sha256, mass, pieces_volume, stats["volume"],
-                       stats["volume_source"], stats["is_watertight"], len(pieces))
+    return ObjectFiles(
+        asset.name, urdf, sha256_file(urdf), asset.sha256, mass, pieces_volume, stats["volume"], stats["volume_source"], stats["is_watertight"], len(pieces)
+    )

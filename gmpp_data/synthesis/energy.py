@@ -106,12 +106,21 @@ def hand_geometry(hand: Hand, surface_points: int = 1000, self_points: int = 128
     limits = hand.joint_limits
     t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
     return HandGeometry(
-        kinematics=hand.kinematics, lower=t(limits[:, 0]), upper=t(limits[:, 1]),
-        surface_local=t(_local(hand, points[surface], links[surface], cloud.rest_q)), surface_link=torch.as_tensor(links[surface]),
-        candidate_local=t(_local(hand, candidate_points, candidate_links, cloud.rest_q)), candidate_link=torch.as_tensor(candidate_links),
-        self_local=t(_local(hand, points[own], self_link, cloud.rest_q)), self_link=torch.as_tensor(self_link),
-        self_pairs=torch.as_tensor(pairs), surface_select=t(np.eye(len(hand.link_names))[links[surface]]), self_select=t(np.eye(len(hand.link_names))[self_link]),
-        approach=approach / np.linalg.norm(approach), palm_to_centre=float(np.linalg.norm(centre - palm)), palm_point=palm,
+        kinematics=hand.kinematics,
+        lower=t(limits[:, 0]),
+        upper=t(limits[:, 1]),
+        surface_local=t(_local(hand, points[surface], links[surface], cloud.rest_q)),
+        surface_link=torch.as_tensor(links[surface]),
+        candidate_local=t(_local(hand, candidate_points, candidate_links, cloud.rest_q)),
+        candidate_link=torch.as_tensor(candidate_links),
+        self_local=t(_local(hand, points[own], self_link, cloud.rest_q)),
+        self_link=torch.as_tensor(self_link),
+        self_pairs=torch.as_tensor(pairs),
+        surface_select=t(np.eye(len(hand.link_names))[links[surface]]),
+        self_select=t(np.eye(len(hand.link_names))[self_link]),
+        approach=approach / np.linalg.norm(approach),
+        palm_to_centre=float(np.linalg.norm(centre - palm)),
+        palm_point=palm,
     )
 
 
@@ -137,7 +146,9 @@ def _contacts_from_file(hand: Hand, path: Path, rest_q: np.ndarray) -> tuple[np.
     return np.concatenate(points), np.concatenate(links)
 
 
-def grasp_energy(geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contacts: torch.Tensor, weights: EnergyWeights, centre: torch.Tensor) -> dict[str, torch.Tensor]:
+def grasp_energy(
+    geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contacts: torch.Tensor, weights: EnergyWeights, centre: torch.Tensor
+) -> dict[str, torch.Tensor]:
     """Energy terms of B grasps.
 
     Parameters
@@ -176,8 +187,16 @@ def grasp_energy(geometry: HandGeometry, sdf: ObjectSDF, q: torch.Tensor, contac
     joints = q[:, 9:]
     e_joints = (torch.relu(joints - geometry.upper) + torch.relu(geometry.lower - joints)).sum(-1)
     total = weights.fc * e_fc + weights.dis * e_dis + weights.pen * e_pen + weights.spen * e_spen + weights.joints * e_joints
-    return {"total": total, "fc": e_fc, "dis": e_dis, "pen": e_pen, "spen": e_spen, "joints": e_joints,
-            "contact_distance": distance.abs().amax(-1), "depth": depth.amax(-1)}
+    return {
+        "total": total,
+        "fc": e_fc,
+        "dis": e_dis,
+        "pen": e_pen,
+        "spen": e_spen,
+        "joints": e_joints,
+        "contact_distance": distance.abs().amax(-1),
+        "depth": depth.amax(-1),
+    }
 
 
 def force_closure(points: torch.Tensor, normals: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
@@ -195,16 +214,19 @@ def force_closure(points: torch.Tensor, normals: torch.Tensor, centre: torch.Ten
     batch, n = points.shape[:2]
     grasp_matrix = torch.zeros(batch, 6, 3 * n, dtype=points.dtype)
     for i in range(n):
-        grasp_matrix[:, 0:3, 3 * i:3 * i + 3] = torch.eye(3, dtype=points.dtype)
-        grasp_matrix[:, 3:6, 3 * i:3 * i + 3] = _skew(points[:, i] - centre)
+        grasp_matrix[:, 0:3, 3 * i : 3 * i + 3] = torch.eye(3, dtype=points.dtype)
+        grasp_matrix[:, 3:6, 3 * i : 3 * i + 3] = _skew(points[:, i] - centre)
     return (grasp_matrix @ normals.reshape(batch, 3 * n, 1)).squeeze(-1).norm(dim=-1)
 
 
 def _skew(v: torch.Tensor) -> torch.Tensor:
     """(B, 3) -> (B, 3, 3) cross-product matrices."""
     zero = torch.zeros_like(v[:, 0])
-    return torch.stack([
-        torch.stack([zero, -v[:, 2], v[:, 1]], -1),
-        torch.stack([v[:, 2], zero, -v[:, 0]], -1),
-        torch.stack([-v[:, 1], v[:, 0], zero], -1),
-    ], -2)
+    return torch.stack(
+        [
+            torch.stack([zero, -v[:, 2], v[:, 1]], -1),
+            torch.stack([v[:, 2], zero, -v[:, 0]], -1),
+            torch.stack([-v[:, 1], v[:, 0], zero], -1),
+        ],
+        -2,
+    )

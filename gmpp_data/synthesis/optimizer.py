@@ -109,7 +109,9 @@ class OptimisationResult:
     acceptance: float
 
 
-def optimise(geometry: HandGeometry, sdf: ObjectSDF, mesh: trimesh.Trimesh, config: SynthesisConfig, seed: int | None = None, on_step=None) -> OptimisationResult:
+def optimise(
+    geometry: HandGeometry, sdf: ObjectSDF, mesh: trimesh.Trimesh, config: SynthesisConfig, seed: int | None = None, on_step=None
+) -> OptimisationResult:
     """Anneal `config.restarts` grasps of one object."""
     seed = config.seed if seed is None else seed
     rng = np.random.default_rng(seed)
@@ -146,4 +148,6 @@ def optimise(geometry: HandGeometry, sdf: ObjectSDF, mesh: trimesh.Trimesh, conf
         energy = {k: torch.where(accept, new_energy[k], energy[k]) for k in energy}
         if on_step:
             on_step(step)
-    return OptimisationResult(q.numpy().astype(np.float64), contacts.numpy(), {k: v.numpy() for k, v in energy.items()}, accepted / (config.iterations * config.restarts))
+    return OptimisationResult(
+        q.numpy().astype(np.float64), contacts.numpy(), {k: v.numpy() for k, v in energy.items()}, accepted / (config.iterations * config.restarts)
+    )

@@ -85,9 +85,18 @@ class SimulationFilter:
 
 
 def synthesize_object(
-    hand, object_name: str, assets: Path | None, per_object: int, config: SynthesisConfig, rule: KeepRule,
-    physics: PhysicsFilter | None = None, max_batches: int = 8, contacts_file: Path | None = None, on_batch=None,
-    pool: int = 1, give_up: int | None = None,
+    hand,
+    object_name: str,
+    assets: Path | None,
+    per_object: int,
+    config: SynthesisConfig,
+    rule: KeepRule,
+    physics: PhysicsFilter | None = None,
+    max_batches: int = 8,
+    contacts_file: Path | None = None,
+    on_batch=None,
+    pool: int = 1,
+    give_up: int | None = None,
 ) -> ObjectResult:
     """Anneal batches for one object until `pool * per_object` grasps pass (or `max_batches` are spent), and
     keep `per_object` of them: the first ones (pool 1), or the most spread in joint space (`diverse_subset`).
@@ -103,7 +112,9 @@ def synthesize_object(
         result = optimise(geometry, sdf, asset.mesh, config, seed=seed)
         tried += len(result.q)
         e = result.energies
-        good = (e["contact_distance"] <= rule.contact_distance) & (e["depth"] <= rule.penetration) & (e["spen"] <= rule.self_penetration) & (e["joints"] <= 1e-6)
+        good = (
+            (e["contact_distance"] <= rule.contact_distance) & (e["depth"] <= rule.penetration) & (e["spen"] <= rule.self_penetration) & (e["joints"] <= 1e-6)
+        )
         candidates = result.q[good]
         passed += len(candidates)
         if physics is not None and len(candidates):
@@ -134,8 +145,18 @@ def _batch_seed(seed: int, object_name: str, batch: int) -> int:
     return int.from_bytes(digest[:4], "little")
 
 
-def fingerprint(hand, objects: list[str], per_object: int, config: SynthesisConfig, rule: KeepRule, protocol: str | None, max_batches: int,
-                physics_seeds: int, pool: int = 1, give_up: int | None = None) -> str:
+def fingerprint(
+    hand,
+    objects: list[str],
+    per_object: int,
+    config: SynthesisConfig,
+    rule: KeepRule,
+    protocol: str | None,
+    max_batches: int,
+    physics_seeds: int,
+    pool: int = 1,
+    give_up: int | None = None,
+) -> str:
     settings = [hand.name, hand.content_sha256, per_object, asdict(config), asdict(rule), protocol, max_batches, physics_seeds, _start_geometry(hand, config)]
     # pool and give_up enter only when set (a recipe that does not use them keeps its key); the hand enters by its
     # content hash, not its file paths, so parts resume wherever the assets folder lies
@@ -154,10 +175,21 @@ def _start_geometry(hand, config: SynthesisConfig) -> list:
 
 
 def synthesize(
-    hand_name: str, objects: list[str], per_object: int, out: Path, assets: Path | None = None,
-    config: SynthesisConfig = SynthesisConfig(), rule: KeepRule = KeepRule(), protocol: str | None = None,
-    max_batches: int = 8, contacts_file: Path | None = None, workers: int = 1, physics_seeds: int = 2,
-    on_object: Callable[[ObjectResult, bool], None] | None = None, pool: int = 1, give_up: int | None = None,
+    hand_name: str,
+    objects: list[str],
+    per_object: int,
+    out: Path,
+    assets: Path | None = None,
+    config: SynthesisConfig = SynthesisConfig(),
+    rule: KeepRule = KeepRule(),
+    protocol: str | None = None,
+    max_batches: int = 8,
+    contacts_file: Path | None = None,
+    workers: int = 1,
+    physics_seeds: int = 2,
+    on_object: Callable[[ObjectResult, bool], None] | None = None,
+    pool: int = 1,
+    give_up: int | None = None,
     ray: str | None = None,
 ) -> dict:
     """Synthesise grasps of `hand_name` on every object (objects in parallel over `workers` processes), keep
@@ -175,8 +207,10 @@ def synthesize(
         raise GmppError(f"give_up must be at least 1 batch, got {give_up}")
     hand = load_hand(hand_name, assets)
     if hand.dof == 0:
-        raise GmppError(f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
-                        "grasp synthesis closes the hand's joints on the object and needs at least one revolute, continuous or prismatic joint")
+        raise GmppError(
+            f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
+            "grasp synthesis closes the hand's joints on the object and needs at least one revolute, continuous or prismatic joint"
+        )
     for name in objects:
         load_object(name, assets)  # unknown objects fail before any work
     if protocol is not None:
@@ -206,7 +240,10 @@ def synthesize(
                 todo.append(name)
         arguments = [(hand_name, name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) for name in todo]
         for result in _map(_synthesize_one, arguments, workers, ray):
-            atomic_write(_part_path(parts, result.object), lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object))
+            atomic_write(
+                _part_path(parts, result.object),
+                lambda handle, r=result: np.savez(handle, key=key, q=r.q, tried=r.tried, passed=r.passed_geometry, seconds=r.seconds, object=r.object),
+            )
             results[result.object] = result
             if on_object:
                 on_object(result, False)
@@ -216,9 +253,18 @@ def synthesize(
         path = write_multidex(folder / f"{hand.name}.pt", q, names, [hand.name] * len(names), hand_records={hand.name: hand_record(hand)})
     tried, kept, seconds = sum(r.tried for r in ordered), len(q), sum(r.seconds for r in ordered)
     return {
-        "hand": hand.name, "out": str(path), "protocol": protocol, "physics_seeds": physics_seeds if protocol else None, "pool": pool, "objects": {r.object: len(r.q) for r in ordered},
-        "tried": tried, "passed_geometry": sum(r.passed_geometry for r in ordered), "kept": kept,
-        "yield": kept / tried if tried else 0.0, "cpu_seconds": seconds, "seconds_per_kept": seconds / kept if kept else float("inf"),
+        "hand": hand.name,
+        "out": str(path),
+        "protocol": protocol,
+        "physics_seeds": physics_seeds if protocol else None,
+        "pool": pool,
+        "objects": {r.object: len(r.q) for r in ordered},
+        "tried": tried,
+        "passed_geometry": sum(r.passed_geometry for r in ordered),
+        "kept": kept,
+        "yield": kept / tried if tried else 0.0,
+        "cpu_seconds": seconds,
+        "seconds_per_kept": seconds / kept if kept else float("inf"),
         "joint_diversity": float(np.std(q[:, 9:], axis=0, ddof=1).mean()) if kept > 1 else 0.0,
     }
 
@@ -229,8 +275,9 @@ def _part_path(parts: Path, object_name: str) -> Path:
 
 def _synthesize_one(hand_name, object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool, give_up) -> ObjectResult:
     torch.set_num_threads(1)
-    return synthesize_object(load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file,
-                             pool=pool, give_up=give_up)
+    return synthesize_object(
+        load_hand(hand_name, assets), object_name, assets, per_object, config, rule, physics, max_batches, contacts_file, pool=pool, give_up=give_up
+    )
 
 
 def _map(function, arguments: list[tuple], workers: int, ray: str | None = None):

@@ -35,9 +35,17 @@ from gmpp_data.viz.output import free_port_pair, serve_web, stop_process
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
 CHROMIUM_FLAGS = (
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-extensions",
-    "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-extensions",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
     "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
 )
 COLOURFUL = 60  # a pixel whose channels spread by more than this is "colourful": data, not the grey viewer UI
@@ -92,8 +100,12 @@ class DevTools:
         host, port = host_port.rsplit(":", 1)
         self.socket = socket.create_connection((host, int(port)), timeout=timeout)
         key = base64.b64encode(os.urandom(16)).decode()
-        self.socket.sendall((f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket\r\n"
-                             f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
+        self.socket.sendall(
+            (
+                f"GET /{path} HTTP/1.1\r\nHost: {host_port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
         response = b""
         while b"\r\n\r\n" not in response:
             response += self._read(1)
@@ -172,10 +184,16 @@ def _devtools_page(process: subprocess.Popen, profile: Path, timeout: float) -> 
     return next(t["webSocketDebuggerUrl"] for t in targets if t.get("type") == "page")
 
 
-def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 120.0, min_colourful: float = 0.01,
-               interval: float = 2.0, chromium: str | None = None,
-               ready: Callable[[np.ndarray], bool] | None = None,
-               region: tuple[slice, slice] | None = None) -> Screenshot:
+def screenshot(
+    url: str,
+    size: tuple[int, int] = (1600, 1000),
+    timeout: float = 120.0,
+    min_colourful: float = 0.01,
+    interval: float = 2.0,
+    chromium: str | None = None,
+    ready: Callable[[np.ndarray], bool] | None = None,
+    region: tuple[slice, slice] | None = None,
+) -> Screenshot:
     """Open `url` in headless Chromium and capture it every `interval` s until the page shows the data and
     stops changing: `ready(pixels)` is true (default: >= `min_colourful` of the pixels are colourful) and two
     captures in a row are identical in `region` (rows, columns of the RGB array; default the whole page). After
@@ -187,16 +205,16 @@ def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 
     if chromium is None:
         raise GmppError("chromium not found (Debian: apt-get install chromium; or set GMPP_CHROMIUM)")
     if ready is None:
+
         def ready(pixels: np.ndarray) -> bool:
             return colourful_fraction(pixels) >= min_colourful
+
     region = region or (slice(None), slice(None))
     # Chromium's helper processes may still write to the profile while they exit: ignore what they leave behind
     with tempfile.TemporaryDirectory(prefix="gmpp-chromium-", ignore_cleanup_errors=True) as folder:
         profile = Path(folder)
-        command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
-                   f"--window-size={size[0]},{size[1]}", "about:blank"]
-        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                   start_new_session=True)
+        command = [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0", f"--window-size={size[0]},{size[1]}", "about:blank"]
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         devtools = None
         try:
             devtools = DevTools(_devtools_page(process, profile, timeout=30.0))
@@ -221,8 +239,9 @@ def screenshot(url: str, size: tuple[int, int] = (1600, 1000), timeout: float = 
             stop_process(process, group=True)
 
 
-def rrd_screenshot(rrd: Path, out: Path, size: tuple[int, int] = (1600, 1000), port: int | None = None,
-                   timeout: float = 120.0, min_colourful: float = 0.01) -> Screenshot:
+def rrd_screenshot(
+    rrd: Path, out: Path, size: tuple[int, int] = (1600, 1000), port: int | None = None, timeout: float = 120.0, min_colourful: float = 0.01
+) -> Screenshot:
     """Serve `rrd` on 127.0.0.1:`port` (and `port` + 1; default: two free ones), capture the web viewer showing
     it, write `out` (PNG)."""
     with serve_web(Path(rrd), free_port_pair() if port is None else port) as server:
@@ -239,16 +258,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--size", default="1600x1000", help="viewport WIDTHxHEIGHT in pixels")
     parser.add_argument("--port", type=int, default=None, help="web viewer port on 127.0.0.1 (data on port + 1; default: two free ones)")
     parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the page to settle")
-    parser.add_argument("--min-colourful", type=float, default=0.01,
-                        help="fraction of colourful pixels that shows the data has arrived (pastel scenes: lower it)")
+    parser.add_argument(
+        "--min-colourful", type=float, default=0.01, help="fraction of colourful pixels that shows the data has arrived (pastel scenes: lower it)"
+    )
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
     try:
         shot = rrd_screenshot(args.rrd, args.out, (width, height), args.port, args.timeout, args.min_colourful)
     except GmppError as error:
         raise SystemExit(f"error: {error}") from None
-    state = "settled" if shot.settled else ("timed out while the page kept changing, last capture" if shot.ready
-                                            else "timed out before the page showed the data (--min-colourful?), last capture")
+    state = (
+        "settled"
+        if shot.settled
+        else (
+            "timed out while the page kept changing, last capture"
+            if shot.ready
+            else "timed out before the page showed the data (--min-colourful?), last capture"
+        )
+    )
     print(f"wrote {args.out}: {state} after {shot.seconds:.0f} s, {100 * shot.colourful:.1f} % colourful pixels, std {shot.std:.1f}")
 
 

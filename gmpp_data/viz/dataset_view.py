@@ -99,36 +99,36 @@ class PairData:
     path: Path
     hand: str
     object: str
-    rows: np.ndarray               # (G,) rows of grasps/{hand}
-    q: np.ndarray                  # (G, Q)
-    keypoints: np.ndarray          # (G, N, 3) posed, object frame
-    contact_index: np.ndarray      # (G, N, P)
-    contact_active: np.ndarray     # (G, N)
+    rows: np.ndarray  # (G,) rows of grasps/{hand}
+    q: np.ndarray  # (G, Q)
+    keypoints: np.ndarray  # (G, N, 3) posed, object frame
+    contact_index: np.ndarray  # (G, N, P)
+    contact_active: np.ndarray  # (G, N)
     keypoint_distance: np.ndarray  # (G, N)
-    soft_contact: np.ndarray       # (G, S_O) in [0, 1]
-    penetration_max: np.ndarray    # (G,)
-    penetration_mean: np.ndarray   # (G,)
-    source_index: np.ndarray       # (G,)
-    link_transforms: np.ndarray    # (G, L, 4, 4) FK of q
-    object_points: np.ndarray      # (S_O, 3)
+    soft_contact: np.ndarray  # (G, S_O) in [0, 1]
+    penetration_max: np.ndarray  # (G,)
+    penetration_mean: np.ndarray  # (G,)
+    source_index: np.ndarray  # (G,)
+    link_transforms: np.ndarray  # (G, L, 4, 4) FK of q
+    object_points: np.ndarray  # (S_O, 3)
     object_mesh: SimpleMesh | None
     link_names: list[str]
-    link_meshes: dict              # link -> SimpleMesh | None
+    link_meshes: dict  # link -> SimpleMesh | None
     keypoint_names: list[str]
-    keypoint_link: np.ndarray      # (N,)
-    keypoint_rest: np.ndarray      # (N, 3)
-    rest_points: np.ndarray        # (S_G, 3)
-    points_local: np.ndarray       # (S_G, 3)
-    link_index: np.ndarray         # (S_G,)
-    node_features: np.ndarray      # (L, F) real nodes only
+    keypoint_link: np.ndarray  # (N,)
+    keypoint_rest: np.ndarray  # (N, 3)
+    rest_points: np.ndarray  # (S_G, 3)
+    points_local: np.ndarray  # (S_G, 3)
+    link_index: np.ndarray  # (S_G,)
+    node_features: np.ndarray  # (L, F) real nodes only
     feature_names: list[str]
-    adjacency: np.ndarray          # (L, L)
-    has_mesh: np.ndarray           # (L,)
+    adjacency: np.ndarray  # (L, L)
+    has_mesh: np.ndarray  # (L,)
     hand_names: list[str]
     object_names: list[str]
-    grasps_per_object: dict        # object -> grasp count of this hand
+    grasps_per_object: dict  # object -> grasp count of this hand
     contact_threshold: float | None
-    selected: int | None           # the --grasp row, or None for all grasps of the pair
+    selected: int | None  # the --grasp row, or None for all grasps of the pair
 
     @property
     def keypoint_keys(self) -> list[str]:
@@ -173,8 +173,7 @@ def _read_pair(file, path: Path, hand: str | None, object_: str | None, grasp: i
     grasps_per_object = {name: int(counts[i]) for i, name in enumerate(object_names) if counts[i]}
     if grasp is not None:
         if not 0 <= grasp < len(object_index):
-            raise GmppError(f"{path}: grasp {grasp} is out of range, hand '{hand}' has {len(object_index)} grasps "
-                            f"(0..{len(object_index) - 1})")
+            raise GmppError(f"{path}: grasp {grasp} is out of range, hand '{hand}' has {len(object_index)} grasps (0..{len(object_index) - 1})")
         grasp_object = object_names[object_index[grasp]]
         if object_ is not None and object_ != grasp_object:
             raise GmppError(f"{path}: grasp {grasp} of hand '{hand}' is on '{grasp_object}', not '{object_}'")
@@ -184,8 +183,7 @@ def _read_pair(file, path: Path, hand: str | None, object_: str | None, grasp: i
             raise GmppError(f"{path}: hand '{hand}' has no grasps")
         object_ = next(iter(grasps_per_object)) if object_ is None else object_
         if object_ not in grasps_per_object:
-            raise GmppError(f"{path}: hand '{hand}' has no grasps on '{object_}' "
-                            f"(objects with grasps: {', '.join(grasps_per_object)})")
+            raise GmppError(f"{path}: hand '{hand}' has no grasps on '{object_}' (objects with grasps: {', '.join(grasps_per_object)})")
         rows = np.flatnonzero(object_index == object_names.index(object_))
 
     def take(name: str) -> np.ndarray:
@@ -208,22 +206,39 @@ def _read_pair(file, path: Path, hand: str | None, object_: str | None, grasp: i
     mask = h["node_mask"][...].astype(bool)
     config = json.loads(file.attrs.get("config", "{}"))
     return PairData(
-        path=path, hand=hand, object=object_, rows=rows, q=q, keypoints=take("keypoints").astype(np.float64),
-        contact_index=take("contact_index").astype(np.int64), contact_active=take("contact_active").astype(bool),
+        path=path,
+        hand=hand,
+        object=object_,
+        rows=rows,
+        q=q,
+        keypoints=take("keypoints").astype(np.float64),
+        contact_index=take("contact_index").astype(np.int64),
+        contact_active=take("contact_active").astype(bool),
         keypoint_distance=take("keypoint_distance").astype(np.float64),
         soft_contact=take("soft_contact").astype(np.float64) / 255.0,
         penetration_max=take("penetration_max").astype(np.float64),
         penetration_mean=take("penetration_mean").astype(np.float64),
-        source_index=take("source_index").astype(np.int64), link_transforms=transforms,
-        object_points=o["points"][...].astype(np.float64), object_mesh=object_mesh, link_names=link_names,
-        link_meshes=link_meshes, keypoint_names=_strings(h["keypoint_names"]),
-        keypoint_link=h["keypoint_link"][...].astype(np.int64), keypoint_rest=h["keypoint_rest"][...].astype(np.float64),
-        rest_points=h["points"][...].astype(np.float64), points_local=h["points_local"][...].astype(np.float64),
-        link_index=h["link_index"][...].astype(np.int64), node_features=h["node_features"][...][mask].astype(np.float64),
+        source_index=take("source_index").astype(np.int64),
+        link_transforms=transforms,
+        object_points=o["points"][...].astype(np.float64),
+        object_mesh=object_mesh,
+        link_names=link_names,
+        link_meshes=link_meshes,
+        keypoint_names=_strings(h["keypoint_names"]),
+        keypoint_link=h["keypoint_link"][...].astype(np.int64),
+        keypoint_rest=h["keypoint_rest"][...].astype(np.float64),
+        rest_points=h["points"][...].astype(np.float64),
+        points_local=h["points_local"][...].astype(np.float64),
+        link_index=h["link_index"][...].astype(np.int64),
+        node_features=h["node_features"][...][mask].astype(np.float64),
         feature_names=[str(name) for name in h.attrs["feature_names"]],
-        adjacency=h["adjacency"][...][np.ix_(mask, mask)], has_mesh=h["has_mesh"][...][mask].astype(bool),
-        hand_names=hand_names, object_names=object_names, grasps_per_object=grasps_per_object,
-        contact_threshold=config.get("contact_threshold"), selected=grasp,
+        adjacency=h["adjacency"][...][np.ix_(mask, mask)],
+        has_mesh=h["has_mesh"][...][mask].astype(bool),
+        hand_names=hand_names,
+        object_names=object_names,
+        grasps_per_object=grasps_per_object,
+        contact_threshold=config.get("contact_threshold"),
+        selected=grasp,
     )
 
 
@@ -233,11 +248,9 @@ def dataset_blueprint(data: PairData) -> rrb.Blueprint:
     axis = whole_axis(data.rows[0], data.rows[-1], sequence=True)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin=GRASP, name=f"{data.hand} on {data.object}",
-                              eye_controls=side_eye(data.object_points, data.link_transforms[0, :, :3, 3])),
+            rrb.Spatial3DView(origin=GRASP, name=f"{data.hand} on {data.object}", eye_controls=side_eye(data.object_points, data.link_transforms[0, :, :3, 3])),
             rrb.Vertical(
-                rrb.Spatial3DView(origin=REST, name=f"{data.hand} at rest: gripper cloud, morphology graph",
-                                  eye_controls=fit_eye(data.rest_points)),
+                rrb.Spatial3DView(origin=REST, name=f"{data.hand} at rest: gripper cloud, morphology graph", eye_controls=fit_eye(data.rest_points)),
                 rrb.Tabs(
                     rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
                     rrb.TextDocumentView(origin=MORPHOLOGY_INFO, name="morphology features"),
@@ -266,8 +279,9 @@ def log_object(rec: rr.RecordingStream, data: PairData) -> None:
         rec.log(OBJECT_MESH, mesh3d(data.object_mesh.vertices, data.object_mesh.faces, OBJECT_COLOR), static=True)
     rec.log(CONTACT_MAP, rr.Points3D(data.object_points, radii=POINT_RADIUS), static=True)
     colors = contact_colors(data.soft_contact)  # (G, S_O, 3)
-    rec.send_columns(CONTACT_MAP, indexes=_grasp_index(data),
-                     columns=rr.Points3D.columns(colors=colors.reshape(-1, 3)).partition([colors.shape[1]] * len(data.rows)))
+    rec.send_columns(
+        CONTACT_MAP, indexes=_grasp_index(data), columns=rr.Points3D.columns(colors=colors.reshape(-1, 3)).partition([colors.shape[1]] * len(data.rows))
+    )
 
 
 def log_labels(rec: rr.RecordingStream, data: PairData) -> None:
@@ -277,10 +291,8 @@ def log_labels(rec: rr.RecordingStream, data: PairData) -> None:
         path = f"{LABELS}/{key}"
         rec.log(path, rr.Points3D.from_fields(colors=[colors[slot]], radii=[LABEL_RADIUS]), static=True)
         active = data.contact_active[:, slot]
-        patches = [data.object_points[data.contact_index[g, slot]] if active[g] else np.zeros((0, 3))
-                   for g in range(len(data.rows))]
-        rec.send_columns(path, indexes=_grasp_index(data),
-                         columns=rr.Points3D.columns(positions=np.concatenate(patches)).partition([len(p) for p in patches]))
+        patches = [data.object_points[data.contact_index[g, slot]] if active[g] else np.zeros((0, 3)) for g in range(len(data.rows))]
+        rec.send_columns(path, indexes=_grasp_index(data), columns=rr.Points3D.columns(positions=np.concatenate(patches)).partition([len(p) for p in patches]))
 
 
 def log_hand(rec: rr.RecordingStream, data: PairData) -> None:
@@ -301,13 +313,20 @@ def log_keypoints(rec: rr.RecordingStream, data: PairData) -> None:
     count, n = data.keypoints.shape[:2]
     colors = np.where(data.contact_active[..., None], palette(n)[None], np.array(INACTIVE_COLOR, np.uint8))
     rec.log(KEYPOINTS, rr.Points3D.from_fields(labels=data.keypoint_names, radii=[KEYPOINT_RADIUS], show_labels=True), static=True)
-    rec.send_columns(KEYPOINTS, indexes=_grasp_index(data), columns=rr.Points3D.columns(
-        positions=data.keypoints.reshape(-1, 3), colors=colors.reshape(-1, 3)).partition([n] * count))
+    rec.send_columns(
+        KEYPOINTS,
+        indexes=_grasp_index(data),
+        columns=rr.Points3D.columns(positions=data.keypoints.reshape(-1, 3), colors=colors.reshape(-1, 3)).partition([n] * count),
+    )
     top = data.object_points[data.contact_index[:, :, 0]]  # (G, N, 3)
     rec.log(TOP_CONTACTS, rr.Arrows3D.from_fields(radii=[KEYPOINT_RADIUS / 4]), static=True)
-    rec.send_columns(TOP_CONTACTS, indexes=_grasp_index(data), columns=rr.Arrows3D.columns(
-        origins=data.keypoints.reshape(-1, 3), vectors=(top - data.keypoints).reshape(-1, 3),
-        colors=colors.reshape(-1, 3)).partition([n] * count))
+    rec.send_columns(
+        TOP_CONTACTS,
+        indexes=_grasp_index(data),
+        columns=rr.Arrows3D.columns(
+            origins=data.keypoints.reshape(-1, 3), vectors=(top - data.keypoints).reshape(-1, 3), colors=colors.reshape(-1, 3)
+        ).partition([n] * count),
+    )
 
 
 def log_rest_pose(rec: rr.RecordingStream, data: PairData) -> None:
@@ -315,14 +334,15 @@ def log_rest_pose(rec: rr.RecordingStream, data: PairData) -> None:
     named by link: hover a node to read it)."""
     link_colors = palette(len(data.link_names), LINK_COLORS)
     rec.log(REST_CLOUD, rr.Points3D(data.rest_points, colors=link_colors[data.link_index], radii=POINT_RADIUS), static=True)
-    rec.log(REST_KEYPOINTS, rr.Points3D(data.keypoint_rest, colors=palette(len(data.keypoint_names)),
-                                        labels=data.keypoint_names, radii=KEYPOINT_RADIUS), static=True)
+    rec.log(
+        REST_KEYPOINTS,
+        rr.Points3D(data.keypoint_rest, colors=palette(len(data.keypoint_names)), labels=data.keypoint_names, radii=KEYPOINT_RADIUS),
+        static=True,
+    )
     centres = morphology_centres(data)
-    rec.log(GRAPH_NODES, rr.Points3D(centres, colors=GRAPH_COLOR, labels=data.link_names, radii=NODE_RADIUS,
-                                     show_labels=False), static=True)
+    rec.log(GRAPH_NODES, rr.Points3D(centres, colors=GRAPH_COLOR, labels=data.link_names, radii=NODE_RADIUS, show_labels=False), static=True)
     edges = morphology_edges(data)
-    rec.log(GRAPH_EDGES, rr.LineStrips3D([centres[[i, j]] for i, j in edges], colors=GRAPH_COLOR, radii=NODE_RADIUS / 4),
-            static=True)
+    rec.log(GRAPH_EDGES, rr.LineStrips3D([centres[[i, j]] for i, j in edges], colors=GRAPH_COLOR, radii=NODE_RADIUS / 4), static=True)
 
 
 def morphology_centres(data: PairData) -> np.ndarray:
@@ -341,34 +361,45 @@ def log_tables(rec: rr.RecordingStream, data: PairData) -> None:
     """The dataset summary and the morphology features (static), and each grasp's labels and distances."""
     pairs = ", ".join(f"{name} ({count})" for name, count in data.grasps_per_object.items())
     shown = f"row {data.selected}" if data.selected is not None else f"all {len(data.rows)} grasps, rows {data.rows[0]}..{data.rows[-1]}"
-    summary = (f"# {data.path.name}\n\n"
-               f"- hands: {', '.join(data.hand_names)}\n- objects: {len(data.object_names)}\n"
-               f"- grasps of **{data.hand}** per object: {pairs}\n"
-               f"- shown: **{data.hand}** on **{data.object}**, {shown} (timeline `{TIMELINE}` = row of grasps/{data.hand})\n"
-               f"- contact threshold: {data.contact_threshold} m; soft contact map colours: blue 0 .. red 1\n")
+    summary = (
+        f"# {data.path.name}\n\n"
+        f"- hands: {', '.join(data.hand_names)}\n- objects: {len(data.object_names)}\n"
+        f"- grasps of **{data.hand}** per object: {pairs}\n"
+        f"- shown: **{data.hand}** on **{data.object}**, {shown} (timeline `{TIMELINE}` = row of grasps/{data.hand})\n"
+        f"- contact threshold: {data.contact_threshold} m; soft contact map colours: blue 0 .. red 1\n"
+    )
     rec.log(DATASET_INFO, rr.TextDocument(summary, media_type=rr.MediaType.MARKDOWN), static=True)
     header = ["node", "link", "mesh", *data.feature_names]
-    rows = [[i, link, "yes" if data.has_mesh[i] else "no", *(f"{v:.4f}" for v in data.node_features[i])]
-            for i, link in enumerate(data.link_names)]
+    rows = [[i, link, "yes" if data.has_mesh[i] else "no", *(f"{v:.4f}" for v in data.node_features[i])] for i, link in enumerate(data.link_names)]
     edges = ", ".join(f"{data.link_names[i]}-{data.link_names[j]}" for i, j in morphology_edges(data))
-    text = (f"# Morphology graph of {data.hand}\n\n{len(data.link_names)} nodes (links, depth-first), "
-            f"{len(morphology_edges(data))} joint edges: {edges}\n\nLengths in m, angles in rad, hand frame at rest.\n\n"
-            + markdown_table(header, rows))
+    text = (
+        f"# Morphology graph of {data.hand}\n\n{len(data.link_names)} nodes (links, depth-first), "
+        f"{len(morphology_edges(data))} joint edges: {edges}\n\nLengths in m, angles in rad, hand frame at rest.\n\n" + markdown_table(header, rows)
+    )
     rec.log(MORPHOLOGY_INFO, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
     texts = [_grasp_text(data, g) for g in range(len(data.rows))]
-    rec.send_columns(GRASP_INFO, indexes=_grasp_index(data), columns=rr.TextDocument.columns(
-        text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)))
+    rec.send_columns(GRASP_INFO, indexes=_grasp_index(data), columns=rr.TextDocument.columns(text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)))
 
 
 def _grasp_text(data: PairData, g: int) -> str:
     rows = []
     for slot, name in enumerate(data.keypoint_names):
-        rows.append([slot, name, data.link_names[data.keypoint_link[slot]], "yes" if data.contact_active[g, slot] else "no",
-                     f"{1000 * data.keypoint_distance[g, slot]:.1f}", int(data.contact_index[g, slot, 0])])
-    return (f"# grasp {data.rows[g]} of {data.hand}\n\n- object: {data.object}\n- source record: {data.source_index[g]}\n"
-            f"- active keypoints: {int(data.contact_active[g].sum())} of {len(data.keypoint_names)}\n"
-            f"- penetration: max {1000 * data.penetration_max[g]:.1f} mm, mean {1000 * data.penetration_mean[g]:.2f} mm\n\n"
-            + markdown_table(["slot", "keypoint", "link", "active", "distance (mm)", "top contact"], rows))
+        rows.append(
+            [
+                slot,
+                name,
+                data.link_names[data.keypoint_link[slot]],
+                "yes" if data.contact_active[g, slot] else "no",
+                f"{1000 * data.keypoint_distance[g, slot]:.1f}",
+                int(data.contact_index[g, slot, 0]),
+            ]
+        )
+    return (
+        f"# grasp {data.rows[g]} of {data.hand}\n\n- object: {data.object}\n- source record: {data.source_index[g]}\n"
+        f"- active keypoints: {int(data.contact_active[g].sum())} of {len(data.keypoint_names)}\n"
+        f"- penetration: max {1000 * data.penetration_max[g]:.1f} mm, mean {1000 * data.penetration_mean[g]:.2f} mm\n\n"
+        + markdown_table(["slot", "keypoint", "link", "active", "distance (mm)", "top contact"], rows)
+    )
 
 
 def log_plots(rec: rr.RecordingStream, data: PairData) -> None:

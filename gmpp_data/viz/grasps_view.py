@@ -44,8 +44,7 @@ KEYPOINT_RADIUS = 0.004
 IDENTITY_POSE = np.array([0, 0, 0, 0, 0, 0, 1], float)
 
 
-def read_grasps(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None,
-                grasp: int | None = None) -> dict:
+def read_grasps(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None, grasp: int | None = None) -> dict:
     """The records of a MultiDex file to show (all, those of `hand` / `object_`, or record `grasp`), with their
     hands and object meshes; every problem is a GmppError naming the file and record."""
     from gmpp_data.hands import load_hand
@@ -92,15 +91,24 @@ def read_grasps(path: Path, assets: Path | None = None, hand: str | None = None,
         q = np.stack([grasps.q[i] for i in rows])
         transforms.update(zip(rows, hand_model.link_transforms(q)))
         keypoints.update(zip(rows, hand_model.keypoint_positions(q)))
-    return {"path": path, "set": grasps, "selected": selected, "hands": hands, "transforms": transforms,
-            "keypoints": keypoints, "objects": {name: asset.mesh for name, asset in objects.items()}}
+    return {
+        "path": path,
+        "set": grasps,
+        "selected": selected,
+        "hands": hands,
+        "transforms": transforms,
+        "keypoints": keypoints,
+        "objects": {name: asset.mesh for name, asset in objects.items()},
+    }
 
 
 def posed_grasps(data: dict) -> list[PosedGrasp]:
     """Each selected record as one state: the links by FK of q, the object at the origin."""
     grasps = data["set"]
-    return [PosedGrasp(grasps.record_index[i], grasps.hand_names[i], grasps.object_names[i],
-                       matrix_poses(data["transforms"][i])[None], IDENTITY_POSE[None]) for i in data["selected"]]
+    return [
+        PosedGrasp(grasps.record_index[i], grasps.hand_names[i], grasps.object_names[i], matrix_poses(data["transforms"][i])[None], IDENTITY_POSE[None])
+        for i in data["selected"]
+    ]
 
 
 def grasps_blueprint(data: dict) -> rrb.Blueprint:
@@ -109,8 +117,7 @@ def grasps_blueprint(data: dict) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin=SCENE, name=Path(data["path"]).name, eye_controls=eye),
-            rrb.Tabs(rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
-                     rrb.TextDocumentView(origin=FILE_INFO, name="file")),
+            rrb.Tabs(rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"), rrb.TextDocumentView(origin=FILE_INFO, name="file")),
             column_shares=[3, 1],
         ),
         rrb.BlueprintPanel(state="collapsed"),
@@ -123,11 +130,15 @@ def log_keypoints(rec: rr.RecordingStream, data: dict) -> None:
     """Each grasp's keypoints (FK), coloured and named by slot."""
     grasps, selected = data["set"], data["selected"]
     names = [[k.name for k in data["hands"][grasps.hand_names[i]].keypoints] for i in selected]
-    rec.send_columns(KEYPOINTS, indexes=[rr.TimeColumn(GRASP_TIMELINE, sequence=[grasps.record_index[i] for i in selected])],
-                     columns=rr.Points3D.columns(
-                         positions=np.concatenate([data["keypoints"][i] for i in selected]),
-                         colors=np.concatenate([palette(len(n)) for n in names]),
-                         labels=[name for n in names for name in n]).partition([len(n) for n in names]))
+    rec.send_columns(
+        KEYPOINTS,
+        indexes=[rr.TimeColumn(GRASP_TIMELINE, sequence=[grasps.record_index[i] for i in selected])],
+        columns=rr.Points3D.columns(
+            positions=np.concatenate([data["keypoints"][i] for i in selected]),
+            colors=np.concatenate([palette(len(n)) for n in names]),
+            labels=[name for n in names for name in n],
+        ).partition([len(n) for n in names]),
+    )
     rec.log(KEYPOINTS, rr.Points3D.from_fields(radii=[KEYPOINT_RADIUS]), static=True)
 
 
@@ -137,16 +148,20 @@ def log_tables(rec: rr.RecordingStream, data: dict) -> None:
     pairs = Counter(zip(grasps.hand_names, grasps.object_names))
     rows = [[hand, obj, count] for (hand, obj), count in sorted(pairs.items())]
     shown = len(data["selected"])
-    text = (f"# {data['path'].name}\n\n{len(grasps)} records, {shown} shown (timeline `{GRASP_TIMELINE}` = record index)\n\n"
-            + markdown_table(["hand", "object", "records"], rows))
+    text = f"# {data['path'].name}\n\n{len(grasps)} records, {shown} shown (timeline `{GRASP_TIMELINE}` = record index)\n\n" + markdown_table(
+        ["hand", "object", "records"], rows
+    )
     rec.log(FILE_INFO, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
     indexes, texts = [], []
     for i in data["selected"]:
         hand = data["hands"][grasps.hand_names[i]]
         indexes.append(grasps.record_index[i])
         texts.append(_grasp_text(hand, grasps.record_index[i], grasps.object_names[i], grasps.q[i], data["transforms"][i]))
-    rec.send_columns(GRASP_INFO, indexes=[rr.TimeColumn(GRASP_TIMELINE, sequence=indexes)],
-                     columns=rr.TextDocument.columns(text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)))
+    rec.send_columns(
+        GRASP_INFO,
+        indexes=[rr.TimeColumn(GRASP_TIMELINE, sequence=indexes)],
+        columns=rr.TextDocument.columns(text=texts, media_type=[rr.MediaType.MARKDOWN] * len(texts)),
+    )
 
 
 def _grasp_text(hand, index: int, object_name: str, q: np.ndarray, transforms: np.ndarray) -> str:
@@ -156,10 +171,12 @@ def _grasp_text(hand, index: int, object_name: str, q: np.ndarray, transforms: n
     for name, value, (lower, upper) in zip(hand.joint_names, q[9:], limits):
         inside = "" if lower - 1e-6 <= value <= upper + 1e-6 else " **outside**"
         rows.append([name, f"{value:.4f}", f"{np.degrees(value):.1f}", f"[{lower:.3f}, {upper:.3f}]{inside}"])
-    return (f"# record {index}: {hand.name} on {object_name}\n\n"
-            f"- root position (m): {np.array2string(q[:3], precision=4)}\n"
-            f"- root rotation (columns x, y, z):\n\n```\n{np.array2string(root[:3, :3], precision=3)}\n```\n\n"
-            + markdown_table(["joint", "rad", "deg", "limits (rad)"], rows))
+    return (
+        f"# record {index}: {hand.name} on {object_name}\n\n"
+        f"- root position (m): {np.array2string(q[:3], precision=4)}\n"
+        f"- root rotation (columns x, y, z):\n\n```\n{np.array2string(root[:3, :3], precision=3)}\n```\n\n"
+        + markdown_table(["joint", "rad", "deg", "limits (rad)"], rows)
+    )
 
 
 def log_grasps(rec: rr.RecordingStream, data: dict) -> None:
@@ -170,8 +187,7 @@ def log_grasps(rec: rr.RecordingStream, data: dict) -> None:
     log_tables(rec, data)
 
 
-def grasps_scene(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None,
-                 grasp: int | None = None) -> Scene:
+def grasps_scene(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None, grasp: int | None = None) -> Scene:
     """The grasps view of a MultiDex file, read and checked (errors are GmppError, before anything is written)."""
     data = read_grasps(path, assets, hand, object_, grasp)
     shown = data["selected"]

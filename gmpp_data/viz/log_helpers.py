@@ -17,21 +17,43 @@ import rerun.blueprint as rrb
 import trimesh
 from scipy.spatial.transform import Rotation
 
-GRASP_TIMELINE = "grasp"    # sequence: the grasp's index in its file
+GRASP_TIMELINE = "grasp"  # sequence: the grasp's index in its file
 REPLAY_TIMELINE = "replay"  # duration (s): simulated time, the grasps of a results file one after the other
 
 # Distinct colours for keypoints (slot 0 first) and links; RGB uint8.
-KEYPOINT_COLORS = np.array([
-    (230, 25, 75), (60, 180, 75), (0, 130, 200), (245, 130, 48), (145, 30, 180), (70, 240, 240),
-    (240, 50, 230), (210, 245, 60), (0, 128, 128), (170, 110, 40),
-], np.uint8)
-LINK_COLORS = np.array([
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-    (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-], np.uint8)
-HAND_COLOR = (176, 196, 222)       # posed hand link meshes
-OBJECT_COLOR = (200, 200, 200)     # object meshes
-INACTIVE_COLOR = (150, 150, 150)   # keypoints farther than the contact threshold from the object
+KEYPOINT_COLORS = np.array(
+    [
+        (230, 25, 75),
+        (60, 180, 75),
+        (0, 130, 200),
+        (245, 130, 48),
+        (145, 30, 180),
+        (70, 240, 240),
+        (240, 50, 230),
+        (210, 245, 60),
+        (0, 128, 128),
+        (170, 110, 40),
+    ],
+    np.uint8,
+)
+LINK_COLORS = np.array(
+    [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+        (140, 86, 75),
+        (227, 119, 194),
+        (127, 127, 127),
+        (188, 189, 34),
+        (23, 190, 207),
+    ],
+    np.uint8,
+)
+HAND_COLOR = (176, 196, 222)  # posed hand link meshes
+OBJECT_COLOR = (200, 200, 200)  # object meshes
+INACTIVE_COLOR = (150, 150, 150)  # keypoints farther than the contact threshold from the object
 SUCCESS_COLOR = (80, 200, 120)
 FAILURE_COLOR = (230, 80, 70)
 # Soft contact value 0 -> 1: blue, light, red (ColorBrewer RdYlBu, reversed).
@@ -59,8 +81,12 @@ def contact_colors(values: np.ndarray) -> np.ndarray:
 def mesh3d(vertices: np.ndarray, faces: np.ndarray, color=HAND_COLOR) -> rr.Mesh3D:
     """A triangle mesh with smooth vertex normals (rerun shades meshes by their normals) and one colour."""
     mesh = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, np.int64), process=False)
-    return rr.Mesh3D(vertex_positions=mesh.vertices.astype(np.float32), triangle_indices=mesh.faces.astype(np.uint32),
-                     vertex_normals=mesh.vertex_normals.astype(np.float32), albedo_factor=(*color, 255))
+    return rr.Mesh3D(
+        vertex_positions=mesh.vertices.astype(np.float32),
+        triangle_indices=mesh.faces.astype(np.uint32),
+        vertex_normals=mesh.vertex_normals.astype(np.float32),
+        albedo_factor=(*color, 255),
+    )
 
 
 def matrix_poses(transforms: np.ndarray) -> np.ndarray:
@@ -77,8 +103,7 @@ def pose_columns(poses: np.ndarray) -> rr.ComponentColumnList:
     return rr.Transform3D.columns(translation=poses[:, :3], quaternion=poses[:, 3:])
 
 
-def send_link_poses(rec: rr.RecordingStream, prefix: str, link_names: Sequence[str], poses: np.ndarray,
-                    indexes: list) -> None:
+def send_link_poses(rec: rr.RecordingStream, prefix: str, link_names: Sequence[str], poses: np.ndarray, indexes: list) -> None:
     """Each link's pose over time: `poses` (T, L, 7) onto `{prefix}/{link}` with the T index values in `indexes`."""
     for link_index, link in enumerate(link_names):
         rec.send_columns(f"{prefix}/{part(link)}", indexes=indexes, columns=pose_columns(poses[:, link_index]))
@@ -124,8 +149,7 @@ def set_start_time(rec: rr.RecordingStream, grasp: PosedGrasp) -> None:
         rec.set_time(REPLAY_TIMELINE, duration=float(grasp.times[0]))
 
 
-def log_posed_grasps(rec: rr.RecordingStream, root: str, grasps: Sequence[PosedGrasp], hands: dict,
-                     objects: dict) -> None:
+def log_posed_grasps(rec: rr.RecordingStream, root: str, grasps: Sequence[PosedGrasp], hands: dict, objects: dict) -> None:
     """Hands posed on their objects, grasp after grasp: `{root}/object` and `{root}/hand/<link>` get a
     Transform3D per state, their `mesh` children the geometry. The meshes are logged (after clearing `root`) at
     the first grasp of every run of grasps with the same hand and object, so a change of hand or object never
@@ -158,8 +182,7 @@ def side_eye(object_points: np.ndarray, hand_points: np.ndarray) -> rrb.EyeContr
     if np.linalg.norm(side) < 1e-3:  # hand straight above or below
         side = np.cross(towards_hand, [1.0, 0.0, 0.0])
     direction = side / np.linalg.norm(side) + 0.5 * up - 0.3 * towards_hand
-    radius = max(np.linalg.norm(object_points - target, axis=1).max(),
-                 np.median(np.linalg.norm(hand_points - target, axis=1)), 1e-3)
+    radius = max(np.linalg.norm(object_points - target, axis=1).max(), np.median(np.linalg.norm(hand_points - target, axis=1)), 1e-3)
     position = target + 3.2 * radius * direction / np.linalg.norm(direction)
     return rrb.EyeControls3D(position=position, look_target=target, eye_up=up)
 

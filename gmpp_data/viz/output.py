@@ -44,7 +44,7 @@ from gmpp_data.paths import atomic_path, cache_dir
 
 LOCALHOST = "127.0.0.1"
 NATIVE_PORT = 9876  # rerun's default viewer port: an open viewer is reused
-WEB_PORT = 9090     # the web viewer; its gRPC data server listens on WEB_PORT + 1
+WEB_PORT = 9090  # the web viewer; its gRPC data server listens on WEB_PORT + 1
 STARTUP_TIMEOUT = 30.0
 
 
@@ -103,8 +103,9 @@ def has_display() -> bool:
     return True
 
 
-def choose_output(save: Path | None = None, web: bool = False, headless: bool = False, port: int | None = None,
-                  default_save: Path = Path("view.rrd")) -> Output:
+def choose_output(
+    save: Path | None = None, web: bool = False, headless: bool = False, port: int | None = None, default_save: Path = Path("view.rrd")
+) -> Output:
     """The output the `gmpp view` flags ask for (module docstring)."""
     if save is not None and Path(save).suffix != ".rrd":
         raise GmppError(f"{save}: --save writes a rerun recording, the file name must end in .rrd")
@@ -149,8 +150,13 @@ def viewer_environment() -> dict[str, str]:
     if sys.platform.startswith("linux"):
         config_home = cache_dir("rerun-config")
         config_file = config_home / "rerun" / "analytics.json"
-        config = {"analytics_enabled": False, "analytics_id": "gmpp-analytics-disabled", "metadata": {},
-                  "config_file_path": str(config_file), "data_dir_path": str(config_home / "rerun-data")}
+        config = {
+            "analytics_enabled": False,
+            "analytics_id": "gmpp-analytics-disabled",
+            "metadata": {},
+            "config_file_path": str(config_file),
+            "data_dir_path": str(config_home / "rerun-data"),
+        }
         text = json.dumps(config, indent=2) + "\n"
         if not config_file.is_file() or config_file.read_text() != text:
             config_file.parent.mkdir(parents=True, exist_ok=True)
@@ -256,8 +262,7 @@ def _wait_for_port(process: subprocess.Popen, port: int, log_path: Path | None, 
         code = process.poll()
         if code is not None:
             tail = log_path.read_text(errors="replace").strip().splitlines()[-1:] if log_path else []
-            raise GmppError(f"the {what} exited with code {code} before listening on port {port}"
-                            + (f": {tail[0][:200]}" if tail else ""))
+            raise GmppError(f"the {what} exited with code {code} before listening on port {port}" + (f": {tail[0][:200]}" if tail else ""))
         if time.monotonic() > deadline:
             process.terminate()
             raise GmppError(f"the {what} did not listen on port {port} within {STARTUP_TIMEOUT:.0f} s")
@@ -284,11 +289,9 @@ def serve_web(rrd: Path, port: int = WEB_PORT) -> Iterator[WebServer]:
     check_web_ports(port)
     with tempfile.TemporaryDirectory(prefix="gmpp-web-") as folder:
         log_path = Path(folder) / "rerun.log"
-        command = [rerun_executable(), str(rrd), "--serve-web", "--bind", LOCALHOST,
-                   "--web-viewer-port", str(port), "--port", str(grpc_port)]
+        command = [rerun_executable(), str(rrd), "--serve-web", "--bind", LOCALHOST, "--web-viewer-port", str(port), "--port", str(grpc_port)]
         with open(log_path, "wb") as log:
-            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                       env=viewer_environment())
+            process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=viewer_environment())
         try:
             _wait_for_port(process, port, log_path, "rerun web server")
             _wait_for_port(process, grpc_port, log_path, "rerun web server")
@@ -306,8 +309,14 @@ def spawn_viewer(port: int = NATIVE_PORT) -> str:
     """Make sure a native viewer listens on 127.0.0.1:`port` (reusing one that does); returns its gRPC address.
     The viewer outlives gmpp (its own session), like `rr.spawn`'s."""
     if not _port_is_open(port):
-        process = subprocess.Popen(native_viewer_command(port), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                   stderr=subprocess.DEVNULL, env=viewer_environment(), start_new_session=True)
+        process = subprocess.Popen(
+            native_viewer_command(port),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=viewer_environment(),
+            start_new_session=True,
+        )
         _wait_for_port(process, port, None, "native rerun viewer (is there a display? else use --save or --web)")
     return f"rerun+http://{LOCALHOST}:{port}/proxy"
 
@@ -334,8 +343,7 @@ def show(scene: Scene, output: Output, echo: Callable[[str], None] = print) -> N
         path = save_recording(scene, output.save)
         echo(f"{scene.summary}: saved {path}")
         if output.fallback:
-            echo(f"no display found: open it with `rerun {path}` where there is one, "
-                 "or run this command again with --web to serve it to a browser")
+            echo(f"no display found: open it with `rerun {path}` where there is one, or run this command again with --web to serve it to a browser")
         return
     check_web_ports(output.port or WEB_PORT)  # before the recording is written: a port in use leaves no file
     with contextlib.ExitStack() as stack:
@@ -347,8 +355,10 @@ def show(scene: Scene, output: Output, echo: Callable[[str], None] = print) -> N
             path = save_recording(scene, folder / "view.rrd")
         server = stack.enter_context(serve_web(path, output.port or WEB_PORT))
         echo(f"{scene.summary}: serving the web viewer at {server.url}")
-        echo(f"(bound to {LOCALHOST} only: from another machine, forward ports {output.port or WEB_PORT} and "
-             f"{(output.port or WEB_PORT) + 1} over ssh; Ctrl-C stops)")
+        echo(
+            f"(bound to {LOCALHOST} only: from another machine, forward ports {output.port or WEB_PORT} and "
+            f"{(output.port or WEB_PORT) + 1} over ssh; Ctrl-C stops)"
+        )
         # Ctrl-C must stop it even when started by a parent that ignores SIGINT (Python then installs no handler)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         try:

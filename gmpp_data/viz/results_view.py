@@ -86,8 +86,8 @@ class ResultsData:
     directions: list[str]
     threshold: float
     poses: str  # "trajectories", "start poses" or "none"
-    hands: dict = field(default_factory=dict)            # name -> Hand
-    objects: dict = field(default_factory=dict)          # name -> trimesh
+    hands: dict = field(default_factory=dict)  # name -> Hand
+    objects: dict = field(default_factory=dict)  # name -> trimesh
     trajectory_links: dict = field(default_factory=dict)  # hand -> link names in the trajectory file
     notes: list[str] = field(default_factory=list)
 
@@ -104,8 +104,7 @@ def direction_key(direction: str) -> str:
 def direction_style(direction: str) -> rr.SeriesPoints:
     """Points coloured by axis (x red, y green, z blue), pointing up for + and down for -."""
     color = AXIS_COLORS.get(direction[-1:], (120, 120, 120))
-    return rr.SeriesPoints(names=direction, colors=color, markers="up" if direction.startswith("+") else "down",
-                           marker_sizes=4.0)
+    return rr.SeriesPoints(names=direction, colors=color, markers="up" if direction.startswith("+") else "down", marker_sizes=4.0)
 
 
 def load_results(path: Path) -> dict:
@@ -122,8 +121,12 @@ def load_results(path: Path) -> dict:
         raise GmppError(f"{path}: not a gmpp simulation results file (no format='{RESULTS_FORMAT}')")
     if results.get("format_version") != SUPPORTED_VERSION:
         raise GmppError(f"{path}: results format version {results.get('format_version')}, this gmpp reads {SUPPORTED_VERSION}")
-    for keys, kind in ((("push", "directions"), list), (("push", "duration"), (int, float)),
-                       (("controller", "duration"), (int, float)), (("criterion", "threshold"), (int, float))):
+    for keys, kind in (
+        (("push", "directions"), list),
+        (("push", "duration"), (int, float)),
+        (("controller", "duration"), (int, float)),
+        (("criterion", "threshold"), (int, float)),
+    ):
         value = results.get("protocol", {}).get("parameters", {})
         for key in keys:
             value = value.get(key) if isinstance(value, dict) else None
@@ -132,16 +135,19 @@ def load_results(path: Path) -> dict:
     if not isinstance(results.get("grasps"), list) or not results["grasps"]:
         raise GmppError(f"{path}: the results have no grasps")
     for position, record in enumerate(results["grasps"]):
-        fields = isinstance(record, dict) and isinstance(record.get("index"), int) and \
-            all(isinstance(record.get(key), str) for key in ("hand", "object")) and isinstance(record.get("windows"), list) and \
-            all(isinstance(w, dict) and {"direction", "displacement", "distance", "passed"} <= set(w) for w in record["windows"])
+        fields = (
+            isinstance(record, dict)
+            and isinstance(record.get("index"), int)
+            and all(isinstance(record.get(key), str) for key in ("hand", "object"))
+            and isinstance(record.get("windows"), list)
+            and all(isinstance(w, dict) and {"direction", "displacement", "distance", "passed"} <= set(w) for w in record["windows"])
+        )
         if not fields or "success" not in record:
             raise GmppError(f"{path}: damaged results file (grasp record {position} lacks index, hand, object, success or windows)")
     return results
 
 
-def read_results(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None,
-                 grasp: int | None = None) -> ResultsData:
+def read_results(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None, grasp: int | None = None) -> ResultsData:
     """The grasps of a results file to replay (all, those of `hand` / `object_`, or the one with index `grasp`),
     with their states, hands and objects; every problem is a GmppError naming the file."""
     path = Path(path)
@@ -151,8 +157,7 @@ def read_results(path: Path, assets: Path | None = None, hand: str | None = None
         indices = sorted(r["index"] for r in records)
         records = [r for r in records if r["index"] == grasp]
         if not records:
-            raise GmppError(f"{path}: no grasp with index {grasp} (the results have {len(indices)} grasps, "
-                            f"indices {indices[0]}..{indices[-1]})")
+            raise GmppError(f"{path}: no grasp with index {grasp} (the results have {len(indices)} grasps, indices {indices[0]}..{indices[-1]})")
     for label, wanted in (("hand", hand), ("object", object_)):
         if wanted is not None:
             present = sorted({r[label] for r in records})
@@ -160,8 +165,9 @@ def read_results(path: Path, assets: Path | None = None, hand: str | None = None
             if not records:
                 raise GmppError(f"{path}: no grasps of {label} '{wanted}' (the results have: {', '.join(present)})")
     parameters = results["protocol"]["parameters"]
-    data = ResultsData(path, results, [GraspReplay(r) for r in records], list(parameters["push"]["directions"]),
-                       float(parameters["criterion"]["threshold"]), "none")
+    data = ResultsData(
+        path, results, [GraspReplay(r) for r in records], list(parameters["push"]["directions"]), float(parameters["criterion"]["threshold"]), "none"
+    )
     _read_states(data)
     if data.poses != "none":
         _load_assets(data, assets)
@@ -222,8 +228,7 @@ def _read_trajectories(data: ResultsData, trajectory_file: Path) -> None:
         with h5py.File(trajectory_file, "r") as h5:
             if h5.attrs.get("format") != TRAJECTORY_FORMAT:
                 raise GmppError(f"{trajectory_file}: not a gmpp trajectory file (no format='{TRAJECTORY_FORMAT}')")
-            link_names = {hand: [n.decode() if isinstance(n, bytes) else str(n) for n in group["link_names"][()]]
-                          for hand, group in h5["hands"].items()}
+            link_names = {hand: [n.decode() if isinstance(n, bytes) else str(n) for n in group["link_names"][()]] for hand, group in h5["hands"].items()}
             for replay in data.grasps:
                 key = f"grasps/{replay.record['index']:06d}"
                 if key not in h5:
@@ -257,8 +262,7 @@ def _load_assets(data: ResultsData, assets: Path | None) -> None:
             data.hands[hand_name] = load_hand(hand_reference(hand_name, entry.get("reference"), str(data.path)), assets)
             links = data.trajectory_links.get(hand_name)
             if links is not None and links != data.hands[hand_name].link_names:
-                raise GmppError(f"{data.path}: the trajectories' links of '{hand_name}' are not the hand's links "
-                                "(a different hand of that name?)")
+                raise GmppError(f"{data.path}: the trajectories' links of '{hand_name}' are not the hand's links (a different hand of that name?)")
         if object_name not in data.objects:
             data.objects[object_name] = load_object(object_name, assets).mesh
     if data.poses == "start poses":
@@ -282,9 +286,12 @@ def _place_on_replay(data: ResultsData, closing: float, push: float) -> None:
 def window_ends(data: ResultsData, replay: GraspReplay) -> np.ndarray:
     """(W,) replay time at which each push window of a grasp ended."""
     if data.poses == "trajectories":
-        return np.array([replay.offset + replay.times[np.flatnonzero(replay.phase == 1 + w)[-1]]
-                         if np.any(replay.phase == 1 + w) else replay.offset + replay.duration
-                         for w in range(len(data.directions))])
+        return np.array(
+            [
+                replay.offset + replay.times[np.flatnonzero(replay.phase == 1 + w)[-1]] if np.any(replay.phase == 1 + w) else replay.offset + replay.duration
+                for w in range(len(data.directions))
+            ]
+        )
     parameters = data.results["protocol"]["parameters"]
     closing, push = float(parameters["controller"]["duration"]), float(parameters["push"]["duration"])
     return replay.offset + closing + push * np.arange(1, len(data.directions) + 1)
@@ -316,9 +323,11 @@ def results_blueprint(data: ResultsData) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.TimeSeriesView(origin=WINDOW_DISTANCE, name="object displacement per push window (cm)", axis_x=axis),
                 rrb.TimeSeriesView(origin=OBJECT_DISPLACEMENT, name="displacement in the current phase (cm)", axis_x=axis),
-                rrb.Tabs(rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
-                         rrb.TextLogView(origin=GRASP_LOG, name="all grasps"),
-                         rrb.TextDocumentView(origin=RESULTS_INFO, name="results")),
+                rrb.Tabs(
+                    rrb.TextDocumentView(origin=GRASP_INFO, name="grasp"),
+                    rrb.TextLogView(origin=GRASP_LOG, name="all grasps"),
+                    rrb.TextDocumentView(origin=RESULTS_INFO, name="results"),
+                ),
                 row_shares=[2, 2, 3],
             ),
             column_shares=[3, 2],
@@ -331,16 +340,14 @@ def results_blueprint(data: ResultsData) -> rrb.Blueprint:
 
 # ------------------------------------------------------------------------------------------------ streams
 def _grasp_indexes(data: ResultsData, replay_times) -> list:
-    return [rr.TimeColumn(GRASP_TIMELINE, sequence=[g.record["index"] for g in data.grasps]),
-            rr.TimeColumn(REPLAY_TIMELINE, duration=replay_times)]
+    return [rr.TimeColumn(GRASP_TIMELINE, sequence=[g.record["index"] for g in data.grasps]), rr.TimeColumn(REPLAY_TIMELINE, duration=replay_times)]
 
 
 def log_scene(rec: rr.RecordingStream, data: ResultsData) -> None:
     """The hand and the object over time, the object green or red by the grasp's result."""
     if data.poses == "none":
         return
-    posed = [PosedGrasp(g.record["index"], g.record["hand"], g.record["object"], g.link_poses, g.object_poses,
-                        g.offset + g.times) for g in data.grasps]
+    posed = [PosedGrasp(g.record["index"], g.record["hand"], g.record["object"], g.link_poses, g.object_poses, g.offset + g.times) for g in data.grasps]
     log_posed_grasps(rec, SCENE, posed, data.hands, data.objects)
     for replay in data.grasps:  # after the meshes: a later row at the same time wins
         rec.set_time(GRASP_TIMELINE, sequence=replay.record["index"])
@@ -361,14 +368,12 @@ def log_plots(rec: rr.RecordingStream, data: ResultsData) -> None:
         rec.send_columns(path, indexes=_grasp_indexes(data, ends[:, w]), columns=rr.Scalars.columns(scalars=distances))
     rec.log(THRESHOLD, rr.SeriesLines(names="threshold", colors=(120, 120, 120)), static=True)
     starts = [g.offset for g in data.grasps]
-    rec.send_columns(THRESHOLD, indexes=_grasp_indexes(data, starts),
-                     columns=rr.Scalars.columns(scalars=[100 * data.threshold] * len(data.grasps)))
+    rec.send_columns(THRESHOLD, indexes=_grasp_indexes(data, starts), columns=rr.Scalars.columns(scalars=[100 * data.threshold] * len(data.grasps)))
     if data.poses == "trajectories":
         rec.log(OBJECT_DISPLACEMENT, rr.SeriesLines(names="object"), static=True)
         times = np.concatenate([g.offset + g.times for g in data.grasps])
         values = np.concatenate([100 * window_displacement(g) for g in data.grasps])
-        rec.send_columns(OBJECT_DISPLACEMENT, indexes=[rr.TimeColumn(REPLAY_TIMELINE, duration=times)],
-                         columns=rr.Scalars.columns(scalars=values))
+        rec.send_columns(OBJECT_DISPLACEMENT, indexes=[rr.TimeColumn(REPLAY_TIMELINE, duration=times)], columns=rr.Scalars.columns(scalars=values))
 
 
 def grasp_line(record: dict) -> str:
@@ -386,39 +391,46 @@ def log_text(rec: rr.RecordingStream, data: ResultsData) -> None:
     levels = ["INFO" if g.record["success"] else "WARN" for g in data.grasps]
     rec.send_columns(GRASP_LOG, indexes=_grasp_indexes(data, starts), columns=rr.TextLog.columns(text=lines, level=levels))
     pages = [_grasp_page(data, g.record) for g in data.grasps]
-    rec.send_columns(GRASP_INFO, indexes=_grasp_indexes(data, starts), columns=rr.TextDocument.columns(
-        text=pages, media_type=[rr.MediaType.MARKDOWN] * len(pages)))
+    rec.send_columns(
+        GRASP_INFO, indexes=_grasp_indexes(data, starts), columns=rr.TextDocument.columns(text=pages, media_type=[rr.MediaType.MARKDOWN] * len(pages))
+    )
     rec.log(RESULTS_INFO, rr.TextDocument(_summary_page(data), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
 def _grasp_page(data: ResultsData, record: dict) -> str:
-    rows = [[w["direction"], ", ".join(f"{100 * v:.2f}" for v in w["displacement"]), f"{100 * w['distance']:.2f}",
-             "yes" if w["passed"] else "no"] for w in record.get("windows", [])]
+    rows = [
+        [w["direction"], ", ".join(f"{100 * v:.2f}" for v in w["displacement"]), f"{100 * w['distance']:.2f}", "yes" if w["passed"] else "no"]
+        for w in record.get("windows", [])
+    ]
     penetration = record.get("penetration", {})
     controller = record.get("controller", {})
-    return (f"# grasp {record['index']}: {'success' if record['success'] else 'failure'}\n\n"
-            f"- {record['hand']} on {record['object']}\n"
-            f"- held (push criterion): {record.get('held')}; threshold {100 * data.threshold:.1f} cm per window\n"
-            f"- penetration at the start: {1000 * penetration.get('depth', 0.0):.1f} mm"
-            f"{' (flagged)' if penetration.get('flagged') else ''}\n"
-            f"- closing moved the object {100 * np.linalg.norm(record.get('closing_displacement', [0, 0, 0])):.2f} cm; "
-            f"moved joints: {', '.join(controller.get('moved_joints', [])) or 'none'}\n\n"
-            + markdown_table(["push", "displacement xyz (cm)", "distance (cm)", "passed"], rows))
+    return (
+        f"# grasp {record['index']}: {'success' if record['success'] else 'failure'}\n\n"
+        f"- {record['hand']} on {record['object']}\n"
+        f"- held (push criterion): {record.get('held')}; threshold {100 * data.threshold:.1f} cm per window\n"
+        f"- penetration at the start: {1000 * penetration.get('depth', 0.0):.1f} mm"
+        f"{' (flagged)' if penetration.get('flagged') else ''}\n"
+        f"- closing moved the object {100 * np.linalg.norm(record.get('closing_displacement', [0, 0, 0])):.2f} cm; "
+        f"moved joints: {', '.join(controller.get('moved_joints', [])) or 'none'}\n\n"
+        + markdown_table(["push", "displacement xyz (cm)", "distance (cm)", "passed"], rows)
+    )
 
 
 def _summary_page(data: ResultsData) -> str:
     results, protocol = data.results, data.results["protocol"]
     rates = results.get("success_rate", {})
     counts = results.get("counts", {})
-    rows = [[hand, counts.get("per_hand", {}).get(hand, {}).get("grasps", ""), f"{100 * rate:.1f} %"]
-            for hand, rate in sorted(rates.get("per_hand", {}).items())]
+    rows = [
+        [hand, counts.get("per_hand", {}).get(hand, {}).get("grasps", ""), f"{100 * rate:.1f} %"] for hand, rate in sorted(rates.get("per_hand", {}).items())
+    ]
     notes = "".join(f"- {note}\n" for note in data.notes)
-    return (f"# {data.path.name}\n\n"
-            f"- protocol: **{protocol['name']}** v{protocol['version']} ({protocol.get('source', '')}), seed {results.get('seed')}\n"
-            f"- {protocol['parameters'].get('description', '')}\n"
-            f"- success overall: {100 * rates.get('overall', 0.0):.1f} % of {counts.get('overall', {}).get('grasps', '?')} grasps; "
-            f"shown here: {len(data.grasps)}\n- poses: {data.poses}\n{notes}\n"
-            + markdown_table(["hand", "grasps", "success"], rows))
+    return (
+        f"# {data.path.name}\n\n"
+        f"- protocol: **{protocol['name']}** v{protocol['version']} ({protocol.get('source', '')}), seed {results.get('seed')}\n"
+        f"- {protocol['parameters'].get('description', '')}\n"
+        f"- success overall: {100 * rates.get('overall', 0.0):.1f} % of {counts.get('overall', {}).get('grasps', '?')} grasps; "
+        f"shown here: {len(data.grasps)}\n- poses: {data.poses}\n{notes}\n" + markdown_table(["hand", "grasps", "success"], rows)
+    )
 
 
 def log_results(rec: rr.RecordingStream, data: ResultsData) -> None:
@@ -429,8 +441,7 @@ def log_results(rec: rr.RecordingStream, data: ResultsData) -> None:
     log_text(rec, data)
 
 
-def results_scene(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None,
-                  grasp: int | None = None) -> Scene:
+def results_scene(path: Path, assets: Path | None = None, hand: str | None = None, object_: str | None = None, grasp: int | None = None) -> Scene:
     """The results view of `path`, read and checked (errors are GmppError, before anything is written)."""
     data = read_results(path, assets, hand, object_, grasp)
     succeeded = sum(bool(g.record["success"]) for g in data.grasps)

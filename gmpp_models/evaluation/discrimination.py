@@ -120,8 +120,14 @@ def select_dataset(source: Path, hand: str, objects: Sequence[str] | None, count
     return [q[i] for i in chosen], [names[i] for i in chosen], wanted
 
 
-def build_conditions(hand_name: str, source: Path, objects: Sequence[str] | None, assets: Path | None,
-                     config: DiscriminationConfig, on_stage: Callable[[str], None] | None = None) -> tuple[list[Condition], list[str]]:
+def build_conditions(
+    hand_name: str,
+    source: Path,
+    objects: Sequence[str] | None,
+    assets: Path | None,
+    config: DiscriminationConfig,
+    on_stage: Callable[[str], None] | None = None,
+) -> tuple[list[Condition], list[str]]:
     """Every condition of one hand (module docstring), and the objects they use."""
     from gmpp_data.hands import load_hand
 
@@ -144,8 +150,7 @@ def build_conditions(hand_name: str, source: Path, objects: Sequence[str] | None
     return conditions, used
 
 
-def random_contact_condition(hand_name: str, objects: Sequence[str], assets: Path | None, preset: str,
-                             config: DiscriminationConfig) -> Condition:
+def random_contact_condition(hand_name: str, objects: Sequence[str], assets: Path | None, preset: str, config: DiscriminationConfig) -> Condition:
     """`per_cell` grasps from random contacts through IK preset `preset`, spread over the objects."""
     from gmpp_data.dataset import PreprocessConfig
     from gmpp_models.generation import IKConfig
@@ -155,12 +160,18 @@ def random_contact_condition(hand_name: str, objects: Sequence[str], assets: Pat
     generation = GenerationConfig(ranks=tuple(range(per_object)), seed=config.seed, ik=IKConfig(preset=preset, seed=config.seed))
     block = generate_grasps(Source("random"), hand_name, list(objects), AssetInputs(assets, asdict(PreprocessConfig())), generation, assets)
     chosen = pick_round_robin(block.objects, config.per_cell, _rng(config.seed, "random", hand_name, preset))
-    return Condition(f"random contacts, IK {preset}", "random contacts", [block.q[i] for i in chosen],
-                     [block.objects[i] for i in chosen], {"ik_preset": preset, "ik_rms_mm_median": float(np.median(block.rms[chosen]) * 1000)})
+    return Condition(
+        f"random contacts, IK {preset}",
+        "random contacts",
+        [block.q[i] for i in chosen],
+        [block.objects[i] for i in chosen],
+        {"ik_preset": preset, "ik_rms_mm_median": float(np.median(block.rms[chosen]) * 1000)},
+    )
 
 
-def random_pose_condition(hand, objects: Sequence[str], assets: Path | None, config: DiscriminationConfig,
-                          settings: RandomPoseSettings = RandomPoseSettings()) -> Condition:
+def random_pose_condition(
+    hand, objects: Sequence[str], assets: Path | None, config: DiscriminationConfig, settings: RandomPoseSettings = RandomPoseSettings()
+) -> Condition:
     """`per_cell` collision-free random poses near the objects (in turn), no IK."""
     from gmpp_data.objects import load_object
     from gmpp_data.simulation import load_protocol
@@ -180,8 +191,9 @@ def random_pose_condition(hand, objects: Sequence[str], assets: Path | None, con
     return Condition("random poses", "random poses", q, names, {"max_gap_m": settings.max_gap})
 
 
-def _simulate(hand_name: str, conditions: list[Condition], protocol, assets: Path | None, seed: int, workers: int,
-              on_grasp: Callable[[], None] | None) -> list[list[dict]]:
+def _simulate(
+    hand_name: str, conditions: list[Condition], protocol, assets: Path | None, seed: int, workers: int, on_grasp: Callable[[], None] | None
+) -> list[list[dict]]:
     """Records per condition under one protocol (one run over every condition's grasps)."""
     from gmpp_data.simulation import GraspJob, RunSettings, run_grasps
 
@@ -202,8 +214,13 @@ def cell(records: list[dict]) -> dict:
     """{grasps, succeeded, success, wilson95, penetrating} of one (condition, protocol)."""
     n, k = len(records), sum(bool(r["success"]) for r in records)
     low, high = wilson_interval(k, n)
-    return {"grasps": n, "succeeded": k, "success": k / n if n else None, "wilson95": [low, high],
-            "penetrating": sum(bool(r.get("penetration", {}).get("flagged")) for r in records)}
+    return {
+        "grasps": n,
+        "succeeded": k,
+        "success": k / n if n else None,
+        "wilson95": [low, high],
+        "penetrating": sum(bool(r.get("penetration", {}).get("flagged")) for r in records),
+    }
 
 
 def count_grasps(hands: dict, config: DiscriminationConfig) -> int:
@@ -212,9 +229,15 @@ def count_grasps(hands: dict, config: DiscriminationConfig) -> int:
     return len(hands) * rows * config.per_cell * len(config.protocols)
 
 
-def discrimination_report(sources: dict[str, Path], assets: Path | None, config: DiscriminationConfig = DiscriminationConfig(),
-                          objects: Sequence[str] | None = None, workers: int = 1, on_stage: Callable[[str], None] | None = None,
-                          on_grasp: Callable[[], None] | None = None) -> dict:
+def discrimination_report(
+    sources: dict[str, Path],
+    assets: Path | None,
+    config: DiscriminationConfig = DiscriminationConfig(),
+    objects: Sequence[str] | None = None,
+    workers: int = 1,
+    on_stage: Callable[[str], None] | None = None,
+    on_grasp: Callable[[], None] | None = None,
+) -> dict:
     """The discrimination table (module docstring) for each hand of `sources` (hand -> grasp file or parts folder)."""
     from gmpp_data.simulation import load_protocol
     from gmpp_data.versions import package_versions
@@ -233,15 +256,32 @@ def discrimination_report(sources: dict[str, Path], assets: Path | None, config:
             results[protocol.name] = _simulate(hand_name, conditions, protocol, assets, config.seed, workers, on_grasp)
         rows = []
         for c, condition in enumerate(conditions):
-            rows.append({"name": condition.name, "group": condition.group, "detail": condition.detail,
-                         "objects": sorted(set(condition.objects)),
-                         "protocols": {name: cell(records[c]) for name, records in results.items()}})
-        hands[hand_name] = {"source": str(source), "objects": {name: object_split(name) for name in used}, "conditions": rows,
-                            "gap": gaps(rows, [p.name for p in protocols])}
-    return {"format": REPORT_FORMAT, "format_version": 1, "config": plain_data(asdict(config)),
-            "protocols": [{"name": p.name, "version": p.version, "source": p.source, "sha256": p.sha256} for p in protocols],
-            "perturbations": {k: list(v) for k, v in PERTURBATIONS.items()}, "target": TARGET, "hands": hands,
-            "versions": package_versions(), "run": {"seconds": round(time.time() - started, 1)}}
+            rows.append(
+                {
+                    "name": condition.name,
+                    "group": condition.group,
+                    "detail": condition.detail,
+                    "objects": sorted(set(condition.objects)),
+                    "protocols": {name: cell(records[c]) for name, records in results.items()},
+                }
+            )
+        hands[hand_name] = {
+            "source": str(source),
+            "objects": {name: object_split(name) for name in used},
+            "conditions": rows,
+            "gap": gaps(rows, [p.name for p in protocols]),
+        }
+    return {
+        "format": REPORT_FORMAT,
+        "format_version": 1,
+        "config": plain_data(asdict(config)),
+        "protocols": [{"name": p.name, "version": p.version, "source": p.source, "sha256": p.sha256} for p in protocols],
+        "perturbations": {k: list(v) for k, v in PERTURBATIONS.items()},
+        "target": TARGET,
+        "hands": hands,
+        "versions": package_versions(),
+        "run": {"seconds": round(time.time() - started, 1)},
+    }
 
 
 def gaps(rows: list[dict], protocols: list[str]) -> dict:
@@ -258,20 +298,34 @@ def gaps(rows: list[dict], protocols: list[str]) -> dict:
         contacts = max(by_group.get("random contacts") or [float("nan")])
         poses = max(by_group.get("random poses") or [float("nan")])
         random_best = np.nanmax([contacts, poses]) if not (math.isnan(contacts) and math.isnan(poses)) else None
-        out[name] = {"dataset": dataset, "random_contacts_max": None if math.isnan(contacts) else contacts,
-                     "random_poses": None if math.isnan(poses) else poses,
-                     "gap": None if dataset is None or random_best is None else float(dataset - random_best),
-                     "meets_target": None if dataset is None or math.isnan(contacts) else
-                     bool(dataset >= TARGET["dataset_at_least"] and contacts <= TARGET["random_contacts_at_most"])}
+        out[name] = {
+            "dataset": dataset,
+            "random_contacts_max": None if math.isnan(contacts) else contacts,
+            "random_poses": None if math.isnan(poses) else poses,
+            "gap": None if dataset is None or random_best is None else float(dataset - random_best),
+            "meets_target": None
+            if dataset is None or math.isnan(contacts)
+            else bool(dataset >= TARGET["dataset_at_least"] and contacts <= TARGET["random_contacts_at_most"]),
+        }
     return out
 
 
 # ------------------------------------------------------------------------------------------ factors
 
 
-def factor_report(sources: dict[str, Path], assets: Path | None, base: str = "gendexgrasp", factors: Sequence[Factor] = FACTORS,
-                  per_cell: int = 12, seed: int = 0, ik_preset: str = "gmpp", objects: Sequence[str] | None = None,
-                  workers: int = 1, on_stage: Callable[[str], None] | None = None, on_grasp: Callable[[], None] | None = None) -> dict:
+def factor_report(
+    sources: dict[str, Path],
+    assets: Path | None,
+    base: str = "gendexgrasp",
+    factors: Sequence[Factor] = FACTORS,
+    per_cell: int = 12,
+    seed: int = 0,
+    ik_preset: str = "gmpp",
+    objects: Sequence[str] | None = None,
+    workers: int = 1,
+    on_stage: Callable[[str], None] | None = None,
+    on_grasp: Callable[[], None] | None = None,
+) -> dict:
     """Per hand: the dataset grasps' and the random contacts' success under `base` and under `base` with each
     factor changed alone, and each factor's effect (points) on both."""
     from gmpp_data.hands import load_hand
@@ -292,13 +346,22 @@ def factor_report(sources: dict[str, Path], assets: Path | None, base: str = "ge
             if on_stage:
                 on_stage(f"{hand_name}: {name}")
             records = _simulate(hand_name, conditions, protocol, assets, seed, workers, on_grasp)
-            rows.append({"factor": name, "change": change, "protocol_sha256": protocol.sha256,
-                         "dataset": cell(records[0]), "random_contacts": cell(records[1])})
+            rows.append(
+                {"factor": name, "change": change, "protocol_sha256": protocol.sha256, "dataset": cell(records[0]), "random_contacts": cell(records[1])}
+            )
         for row in rows:
             row["effect"] = {key: row[key]["success"] - rows[0][key]["success"] for key in ("dataset", "random_contacts")}
         hands[hand_name] = {"source": str(source), "objects": {name: object_split(name) for name in used}, "factors": rows}
-    return {"format": FACTOR_FORMAT, "format_version": 1, "base": base, "per_cell": per_cell, "seed": seed, "ik_preset": ik_preset,
-            "factors": [{"name": f.name, "change": f.change, "overrides": f.overrides} for f in factors], "hands": hands}
+    return {
+        "format": FACTOR_FORMAT,
+        "format_version": 1,
+        "base": base,
+        "per_cell": per_cell,
+        "seed": seed,
+        "ik_preset": ik_preset,
+        "factors": [{"name": f.name, "change": f.change, "overrides": f.overrides} for f in factors],
+        "hands": hands,
+    }
 
 
 # ------------------------------------------------------------------------------------------ tables
@@ -318,13 +381,22 @@ def cell_text(entry: dict) -> str:
 
 def discrimination_markdown(report: dict) -> str:
     protocols = [p["name"] for p in report["protocols"]]
-    lines = ["# Does the test tell good grasps from random ones?", "",
-             "Written by `gmpp experiment discrimination` (gmpp_models/evaluation/discrimination.py); do not edit by hand.",
-             f"Protocols, the paper-faithful one first: {', '.join(f'`{p}`' for p in protocols)}. Seed {report['config']['seed']}, "
-             f"{report['config']['per_cell']} grasps per cell; success % [95 % Wilson interval] n=grasps.", ""]
-    lines += ["## Gap per hand", "", "Dataset success minus the highest random row (random contacts through either IK preset, "
-              f"random poses), points. Target for `strict`: dataset >= {100 * TARGET['dataset_at_least']:.0f} %, random contacts "
-              f"<= {100 * TARGET['random_contacts_at_most']:.0f} %.", ""]
+    lines = [
+        "# Does the test tell good grasps from random ones?",
+        "",
+        "Written by `gmpp experiment discrimination` (gmpp_models/evaluation/discrimination.py); do not edit by hand.",
+        f"Protocols, the paper-faithful one first: {', '.join(f'`{p}`' for p in protocols)}. Seed {report['config']['seed']}, "
+        f"{report['config']['per_cell']} grasps per cell; success % [95 % Wilson interval] n=grasps.",
+        "",
+    ]
+    lines += [
+        "## Gap per hand",
+        "",
+        "Dataset success minus the highest random row (random contacts through either IK preset, "
+        f"random poses), points. Target for `strict`: dataset >= {100 * TARGET['dataset_at_least']:.0f} %, random contacts "
+        f"<= {100 * TARGET['random_contacts_at_most']:.0f} %.",
+        "",
+    ]
     header = ["hand"] + [f"{p}: dataset / random max / gap" for p in protocols] + ["strict target met"]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for hand, entry in report["hands"].items():
@@ -348,18 +420,30 @@ def discrimination_markdown(report: dict) -> str:
 
 
 def factor_markdown(report: dict) -> str:
-    lines = ["# Where the leniency comes from: one factor at a time", "",
-             "Written by `gmpp experiment discrimination --factors` (gmpp_models/evaluation/discrimination.py); do not edit by hand.",
-             f"Base protocol `{report['base']}`; each row changes one thing. Seed {report['seed']}, {report['per_cell']} grasps per cell; "
-             f"random contacts through IK `{report['ik_preset']}`. Effect: points of success rate against the base row.", ""]
+    lines = [
+        "# Where the leniency comes from: one factor at a time",
+        "",
+        "Written by `gmpp experiment discrimination --factors` (gmpp_models/evaluation/discrimination.py); do not edit by hand.",
+        f"Base protocol `{report['base']}`; each row changes one thing. Seed {report['seed']}, {report['per_cell']} grasps per cell; "
+        f"random contacts through IK `{report['ik_preset']}`. Effect: points of success rate against the base row.",
+        "",
+    ]
     for hand, entry in report["hands"].items():
         objects = ", ".join(f"{name} ({split})" for name, split in entry["objects"].items())
-        lines += [f"## {hand}", "", f"Dataset grasps: `{entry['source']}`. Objects: {objects}.", "",
-                  "| factor | change | dataset | effect | random contacts | effect | gap |", "|---|---|---|---|---|---|---|"]
+        lines += [
+            f"## {hand}",
+            "",
+            f"Dataset grasps: `{entry['source']}`. Objects: {objects}.",
+            "",
+            "| factor | change | dataset | effect | random contacts | effect | gap |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for row in entry["factors"]:
             d, r = row["dataset"]["success"], row["random_contacts"]["success"]
-            lines.append(f"| {row['factor']} | {row['change']} | {cell_text(row['dataset'])} | {100 * row['effect']['dataset']:+.1f} | "
-                         f"{cell_text(row['random_contacts'])} | {100 * row['effect']['random_contacts']:+.1f} | {100 * (d - r):+.1f} |")
+            lines.append(
+                f"| {row['factor']} | {row['change']} | {cell_text(row['dataset'])} | {100 * row['effect']['dataset']:+.1f} | "
+                f"{cell_text(row['random_contacts'])} | {100 * row['effect']['random_contacts']:+.1f} | {100 * (d - r):+.1f} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -373,4 +457,3 @@ def write_discrimination(report: dict, out: Path, stem: str = "discrimination") 
     text = factor_markdown(report) if report["format"] == FACTOR_FORMAT else discrimination_markdown(report)
     atomic_write(paths["markdown"], text.encode())
     return paths
-

@@ -51,8 +51,9 @@ class Method:
         return list(self.sources)
 
     @classmethod
-    def from_model(cls, model, label: str | None = None, hands: Sequence[str] | None = None, objects: Sequence[str] | None = None,
-                   checkpoint: str | None = None) -> Method:
+    def from_model(
+        cls, model, label: str | None = None, hands: Sequence[str] | None = None, objects: Sequence[str] | None = None, checkpoint: str | None = None
+    ) -> Method:
         """The paper's setting by default: the hands the model's split held out (all its hands for an object
         split) and that split's test objects."""
         data = model.data or {}
@@ -89,9 +90,20 @@ def merge_methods(methods: Sequence[Method]) -> list[Method]:
     return list(merged.values())
 
 
-def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: str | Sequence[str], generation: GenerationConfig, seeds: Sequence[int],
-             out: Path, workers: int = 1, on_stage: Callable[[str], None] | None = None,
-             on_grasp: Callable[[], None] | None = None, about: dict | None = None, ray: str | None = None) -> dict:
+def evaluate(
+    methods: Sequence[Method],
+    inputs,
+    assets: Path | None,
+    protocol: str | Sequence[str],
+    generation: GenerationConfig,
+    seeds: Sequence[int],
+    out: Path,
+    workers: int = 1,
+    on_stage: Callable[[str], None] | None = None,
+    on_grasp: Callable[[], None] | None = None,
+    about: dict | None = None,
+    ray: str | None = None,
+) -> dict:
     """Run every method under every seed and write `out/report.json` (with `about`, e.g. the experiment that
     asked for it); returns the report. `protocol`: one protocol or several, the paper-faithful first (module
     docstring). Generation (one task per hand) and simulation (one per grasp) run over `workers` processes, or as
@@ -129,10 +141,16 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
             by_protocol[spec.name].append(_method_row(method, [{"seed": s["seed"], "hands": s["by_protocol"][spec.name]} for s in per_seed]))
     first = specs[0]
     report = {
-        "format": REPORT_FORMAT, "protocol": first.name, "protocol_sha256": first.sha256,
+        "format": REPORT_FORMAT,
+        "protocol": first.name,
+        "protocol_sha256": first.sha256,
         "protocols": [{"name": spec.name, "version": spec.version, "source": spec.source, "sha256": spec.sha256} for spec in specs],
-        "ik_preset": generation.ik.preset, "generation": generation.to_dict(), "seeds": seeds,
-        "grasps_per_pair": len(generation.ranks), "methods": by_protocol[first.name], "by_protocol": by_protocol,
+        "ik_preset": generation.ik.preset,
+        "generation": generation.to_dict(),
+        "seeds": seeds,
+        "grasps_per_pair": len(generation.ranks),
+        "methods": by_protocol[first.name],
+        "by_protocol": by_protocol,
         **({"experiment": about} if about else {}),
     }
     out.mkdir(parents=True, exist_ok=True)
@@ -142,9 +160,20 @@ def evaluate(methods: Sequence[Method], inputs, assets: Path | None, protocol: s
 
 def _settings_key(method: Method, protocols: list[str], protocol_shas: list[str], generation: GenerationConfig, seed: int, inputs) -> str:
     sources = {hand: source.identity() for hand, source in method.sources.items()}
-    text = json.dumps({"sources": sources, "objects": method.objects, "protocol": protocols, "protocol_sha256": protocol_shas,
-                       "generation": generation.to_dict(), "seed": seed, "inputs": inputs.config, "code": code_fingerprint()},
-                      sort_keys=True, default=str)
+    text = json.dumps(
+        {
+            "sources": sources,
+            "objects": method.objects,
+            "protocol": protocols,
+            "protocol_sha256": protocol_shas,
+            "generation": generation.to_dict(),
+            "seed": seed,
+            "inputs": inputs.config,
+            "code": code_fingerprint(),
+        },
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -156,16 +185,30 @@ def code_fingerprint() -> str:
     import gmpp_models
 
     models, simulation = Path(gmpp_models.__file__).parent, Path(gmpp_data.simulation.__file__).parent
-    files = [models / "modeling.py", *(path for folder in ("layers", "geomatch", "geomatchpp", "generation")
-                                       for path in sorted((models / folder).glob("*.py"))), *sorted(simulation.glob("*.py"))]
+    files = [
+        models / "modeling.py",
+        *(path for folder in ("layers", "geomatch", "geomatchpp", "generation") for path in sorted((models / folder).glob("*.py"))),
+        *sorted(simulation.glob("*.py")),
+    ]
     digest = hashlib.sha256()
     for path in files:
         digest.update(path.name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
 
 
-def _run_one(method: Method, inputs, assets, protocols: list[str], specs: list, generation: GenerationConfig, seed: int, out: Path,
-             workers: int, on_grasp, ray: str | None = None) -> dict:
+def _run_one(
+    method: Method,
+    inputs,
+    assets,
+    protocols: list[str],
+    specs: list,
+    generation: GenerationConfig,
+    seed: int,
+    out: Path,
+    workers: int,
+    on_grasp,
+    ray: str | None = None,
+) -> dict:
     """Generate one (method, seed) and simulate it under every protocol; resumes from a matching finished run.
     Returns {"seed", "hands" (the first protocol's), "by_protocol": {name: hands}}."""
     from gmpp_data.paths import atomic_write
@@ -188,16 +231,17 @@ def _run_one(method: Method, inputs, assets, protocols: list[str], specs: list, 
     write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
     summary = {"seed": seed, "by_protocol": {}}
     for k, spec in enumerate(specs):
-        results, _ = evaluate_grasp_file(grasps, assets, spec, seed=seed, workers=workers,
-                                         on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
+        results, _ = evaluate_grasp_file(grasps, assets, spec, seed=seed, workers=workers, on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
         write_results(folder / ("results.json" if k == 0 else f"results.{safe_name(spec.name)}.json"), results)
         hands = {}
         for block in generated:
             counts = results["counts"]["per_hand"].get(block.hand, {"grasps": 0, "succeeded": 0})
             diversity = results["diversity"].get(block.hand, {})
             hands[block.hand] = {
-                "grasps": counts["grasps"], "succeeded": counts["succeeded"],
-                "joint_std": diversity.get("joint_std"), "dro_std": diversity.get("dro_std"),
+                "grasps": counts["grasps"],
+                "succeeded": counts["succeeded"],
+                "joint_std": diversity.get("joint_std"),
+                "dro_std": diversity.get("dro_std"),
                 "ik": block.summary(),
             }
         summary["by_protocol"][spec.name] = hands
@@ -223,25 +267,34 @@ def _method_row(method: Method, per_seed: list[dict]) -> dict:
         rates = [r["succeeded"] / r["grasps"] for r in runs if r["grasps"]]
         low, high = wilson_interval(succeeded, grasps)
         hands[hand] = {
-            "grasps": grasps, "succeeded": succeeded, "success": succeeded / grasps if grasps else None,
-            "wilson95": [low, high], "per_seed": rates, "seed_std": float(np.std(rates, ddof=1)) if len(rates) > 1 else None,
-            "joint_std": _mean([r["joint_std"] for r in runs]), "dro_std": _mean([r["dro_std"] for r in runs]),
+            "grasps": grasps,
+            "succeeded": succeeded,
+            "success": succeeded / grasps if grasps else None,
+            "wilson95": [low, high],
+            "per_seed": rates,
+            "seed_std": float(np.std(rates, ddof=1)) if len(rates) > 1 else None,
+            "joint_std": _mean([r["joint_std"] for r in runs]),
+            "dro_std": _mean([r["dro_std"] for r in runs]),
             "ik_under_2mm": _mean([r["ik"]["ik_under_2mm"] for r in runs]),
             "seconds_per_grasp": {k: _mean([r["ik"]["seconds_per_grasp"][k] for r in runs]) for k in ("contacts", "ik")},
         }
-    per_seed_mean = [float(np.mean([s["hands"][h]["succeeded"] / s["hands"][h]["grasps"] for h in method.hands if s["hands"][h]["grasps"]]))
-                     for s in per_seed if any(s["hands"][h]["grasps"] for h in method.hands)]
+    per_seed_mean = [
+        float(np.mean([s["hands"][h]["succeeded"] / s["hands"][h]["grasps"] for h in method.hands if s["hands"][h]["grasps"]]))
+        for s in per_seed
+        if any(s["hands"][h]["grasps"] for h in method.hands)
+    ]
     mean = {
         "success": _mean([hands[h]["success"] for h in method.hands]),
-        "per_seed": per_seed_mean, "seed_std": float(np.std(per_seed_mean, ddof=1)) if len(per_seed_mean) > 1 else None,
+        "per_seed": per_seed_mean,
+        "seed_std": float(np.std(per_seed_mean, ddof=1)) if len(per_seed_mean) > 1 else None,
         "grasps": sum(hands[h]["grasps"] for h in method.hands),
-        "joint_std": _mean([hands[h]["joint_std"] for h in method.hands]), "dro_std": _mean([hands[h]["dro_std"] for h in method.hands]),
+        "joint_std": _mean([hands[h]["joint_std"] for h in method.hands]),
+        "dro_std": _mean([hands[h]["dro_std"] for h in method.hands]),
     }
     total = sum(hands[h]["succeeded"] for h in method.hands)
     mean["wilson95"] = list(wilson_interval(total, mean["grasps"]))
     sources = {hand: source.variant for hand, source in method.sources.items()}
-    return {"label": method.label, "checkpoints": method.checkpoints, "sources": sources,
-            "hands": hands, "objects": method.objects, "mean": mean}
+    return {"label": method.label, "checkpoints": method.checkpoints, "sources": sources, "hands": hands, "objects": method.objects, "mean": mean}
 
 
 def _mean(values) -> float | None:

@@ -12,8 +12,23 @@ from pathlib import Path
 
 from gmpp_data.paths import atomic_write
 
-CSV_COLUMNS = ("protocol", "method", "hand", "grasps", "succeeded", "success", "wilson_low", "wilson_high", "seeds", "seed_std",
-               "joint_std", "dro_std", "ik_under_2mm", "contacts_s_per_grasp", "ik_s_per_grasp")
+CSV_COLUMNS = (
+    "protocol",
+    "method",
+    "hand",
+    "grasps",
+    "succeeded",
+    "success",
+    "wilson_low",
+    "wilson_high",
+    "seeds",
+    "seed_std",
+    "joint_std",
+    "dro_std",
+    "ik_under_2mm",
+    "contacts_s_per_grasp",
+    "ik_s_per_grasp",
+)
 
 
 def _hands(report: dict) -> list[str]:
@@ -97,10 +112,20 @@ def _csv_row(report: dict, protocol: str, label: str, hand: str, entry: dict) ->
     low, high = entry["wilson95"]
     seconds = entry.get("seconds_per_grasp", {})
     return {
-        "protocol": protocol, "method": label, "hand": hand, "grasps": entry["grasps"], "succeeded": entry.get("succeeded", ""),
-        "success": entry["success"], "wilson_low": low, "wilson_high": high, "seeds": len(report["seeds"]),
-        "seed_std": entry.get("seed_std"), "joint_std": entry.get("joint_std"), "dro_std": entry.get("dro_std"),
-        "ik_under_2mm": entry.get("ik_under_2mm", ""), "contacts_s_per_grasp": seconds.get("contacts", ""),
+        "protocol": protocol,
+        "method": label,
+        "hand": hand,
+        "grasps": entry["grasps"],
+        "succeeded": entry.get("succeeded", ""),
+        "success": entry["success"],
+        "wilson_low": low,
+        "wilson_high": high,
+        "seeds": len(report["seeds"]),
+        "seed_std": entry.get("seed_std"),
+        "joint_std": entry.get("joint_std"),
+        "dro_std": entry.get("dro_std"),
+        "ik_under_2mm": entry.get("ik_under_2mm", ""),
+        "contacts_s_per_grasp": seconds.get("contacts", ""),
         "ik_s_per_grasp": seconds.get("ik", ""),
     }
 

@@ -34,5 +34,15 @@ def run_demo(out: Path, seed: int = 0, workers: int = 1, epochs: int | None = No
     if on_stage:
         on_stage("preprocess the embedded grasps")
     data = demo_dataset(out, seed, workers)
-    return run_experiment(load_recipe("demo"), data, Path(out), scale="small", seed=seed, epochs=epochs, workers=workers,
-                          on_stage=on_stage, train_callbacks=train_callbacks, on_grasp=on_grasp)
+    return run_experiment(
+        load_recipe("demo"),
+        data,
+        Path(out),
+        scale="small",
+        seed=seed,
+        epochs=epochs,
+        workers=workers,
+        on_stage=on_stage,
+        train_callbacks=train_callbacks,
+        on_grasp=on_grasp,
+    )

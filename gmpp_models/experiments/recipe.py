@@ -71,8 +71,18 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     unknown_baselines = [b for b in raw.get("baselines") or [] if b not in BASELINES]
     if unknown_baselines:
         raise GmppError(f"{path}: unknown baseline '{unknown_baselines[0]}' (use {' or '.join(BASELINES)})")
-    return Recipe(str(raw["name"]), str(raw.get("description", "")), str(raw.get("paper", "")), raw["split"], hands, tuple(rows),
-                  tuple(raw.get("baselines") or ()), dict(raw.get("eval") or {}), dict(raw.get("scales") or {"paper": {}}), str(path))
+    return Recipe(
+        str(raw["name"]),
+        str(raw.get("description", "")),
+        str(raw.get("paper", "")),
+        raw["split"],
+        hands,
+        tuple(rows),
+        tuple(raw.get("baselines") or ()),
+        dict(raw.get("eval") or {}),
+        dict(raw.get("scales") or {"paper": {}}),
+        str(path),
+    )
 
 
 def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int = 0, epochs: int | None = None) -> list[dict]:
@@ -105,8 +115,15 @@ def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int =
                 raise GmppError(f"experiment '{recipe.name}': row '{row.label}' needs model '{model}', which is not registered")
             folder = Path(out) / "train" / split / label_folder(row.label)
             folders[row.label] = folder
-            config = TrainConfig(data=str(data), model=model, out=str(folder), split=split, seed=seed,
-                                 init_encoders=str(folders[row.init_encoders] / "model") if row.init_encoders else None,
-                                 command=f"gmpp experiment run {recipe.name} --scale {scale}", **settings)
+            config = TrainConfig(
+                data=str(data),
+                model=model,
+                out=str(folder),
+                split=split,
+                seed=seed,
+                init_encoders=str(folders[row.init_encoders] / "model") if row.init_encoders else None,
+                command=f"gmpp experiment run {recipe.name} --scale {scale}",
+                **settings,
+            )
             plan.append({"split": split, "hands": tested, "row": row, "config": config})
     return plan

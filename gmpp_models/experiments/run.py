@@ -17,10 +17,20 @@ from gmpp_models.defaults import GEOMATCH_RANKS
 from gmpp_models.experiments.recipe import Recipe, training_plan
 
 
-def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", assets: Path | None = None, seed: int = 0,
-                   seeds: int | None = None, epochs: int | None = None, workers: int = 1,
-                   on_stage: Callable[[str], None] | None = None, train_callbacks: Callable[[], object] | None = None,
-                   on_grasp: Callable[[], None] | None = None) -> dict:
+def run_experiment(
+    recipe: Recipe,
+    data: Path,
+    out: Path,
+    scale: str = "small",
+    assets: Path | None = None,
+    seed: int = 0,
+    seeds: int | None = None,
+    epochs: int | None = None,
+    workers: int = 1,
+    on_stage: Callable[[str], None] | None = None,
+    train_callbacks: Callable[[], object] | None = None,
+    on_grasp: Callable[[], None] | None = None,
+) -> dict:
     """Train every row (reusing finished runs, resuming interrupted ones), then evaluate all of them with the
     baselines and write the tables into `out/eval/`. Returns the evaluation report.
 
@@ -36,8 +46,11 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     out = Path(out)
     settings = dict(recipe.eval)
     plan = training_plan(recipe, data, out, scale, seed, epochs)
-    todo = [replace(c, resume=(Path(c.out) / "checkpoints").is_dir() and any((Path(c.out) / "checkpoints").iterdir()))
-            for c in (item["config"] for item in plan) if not (Path(c.out) / "model" / "config.json").is_file()]
+    todo = [
+        replace(c, resume=(Path(c.out) / "checkpoints").is_dir() and any((Path(c.out) / "checkpoints").iterdir()))
+        for c in (item["config"] for item in plan)
+        if not (Path(c.out) / "model" / "config.json").is_file()
+    ]
     on_cpu = all(resolve_device(c.device).type == "cpu" for c in todo)
     if todo and on_stage:
         on_stage(f"train {len(todo)} of {len(plan)} runs" + (" side by side" if on_cpu and workers > 1 and len(todo) > 1 else ""))
@@ -59,8 +72,18 @@ def run_experiment(recipe: Recipe, data: Path, out: Path, scale: str = "small", 
     if on_stage:
         on_stage("evaluate")
     protocols = settings.get("protocols", settings.get("protocol", ["gendexgrasp", "strict"]))
-    report = evaluate(methods, DatasetInputs(data), assets, [protocols] if isinstance(protocols, str) else list(protocols), generation,
-                      range(seeds or int(settings.get("seeds", 1))), out / "eval", workers, on_stage=on_stage, on_grasp=on_grasp,
-                      about={"name": recipe.name, "scale": scale, "recipe": recipe.source, "description": recipe.description, "paper": recipe.paper})
+    report = evaluate(
+        methods,
+        DatasetInputs(data),
+        assets,
+        [protocols] if isinstance(protocols, str) else list(protocols),
+        generation,
+        range(seeds or int(settings.get("seeds", 1))),
+        out / "eval",
+        workers,
+        on_stage=on_stage,
+        on_grasp=on_grasp,
+        about={"name": recipe.name, "scale": scale, "recipe": recipe.source, "description": recipe.description, "paper": recipe.paper},
+    )
     write_tables(report, out / "eval")
     return report

@@ -55,8 +55,12 @@ class GeneratedGrasps:
         per_object = {name: self.objects.count(name) for name in dict.fromkeys(self.objects)}
         count = max(len(self), 1)
         return {
-            "hand": self.hand, "source": self.source, "grasps": len(self), "per_object": per_object,
-            "ik_preset": self.config.ik.preset, "ik_rms_mm": {"median": _median_mm(self.rms), "p95": _quantile_mm(self.rms, 0.95)},
+            "hand": self.hand,
+            "source": self.source,
+            "grasps": len(self),
+            "per_object": per_object,
+            "ik_preset": self.config.ik.preset,
+            "ik_rms_mm": {"median": _median_mm(self.rms), "p95": _quantile_mm(self.rms, 0.95)},
             "ik_under_2mm": float(np.mean(self.rms < 0.002)) if len(self) else None,
             "seconds_per_grasp": {k: round(v / count, 5) for k, v in self.timing.items()},
             "ik_solves_per_grasp": self.config.candidates,  # seconds_per_grasp is per kept grasp: all its candidates' IK
@@ -71,8 +75,15 @@ def _quantile_mm(values: np.ndarray, q: float) -> float | None:
     return round(float(np.quantile(values, q)) * 1000, 3) if len(values) else None
 
 
-def generate_grasps(source: Source, hand_name: str, object_names: Sequence[str], inputs, config: GenerationConfig = GenerationConfig(),
-                    assets: Path | None = None, on_object: Callable[[str], None] | None = None) -> GeneratedGrasps:
+def generate_grasps(
+    source: Source,
+    hand_name: str,
+    object_names: Sequence[str],
+    inputs,
+    config: GenerationConfig = GenerationConfig(),
+    assets: Path | None = None,
+    on_object: Callable[[str], None] | None = None,
+) -> GeneratedGrasps:
     """Grasps of `hand_name` on each object: contacts from `source` (a Source; a GraspModel or a baseline name
     of BASELINES are taken as one), then one IK batch per object.
 
@@ -89,8 +100,10 @@ def generate_grasps(source: Source, hand_name: str, object_names: Sequence[str],
         raise GmppError("no objects to generate grasps for")
     hand = load_hand(inputs.hand_reference(hand_name), assets)
     if hand.dof == 0:
-        raise GmppError(f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
-                        "grasp generation (IK on its joints) needs at least one revolute, continuous or prismatic joint")
+        raise GmppError(
+            f"{hand.urdf_path}: hand '{hand.name}' has no movable joint (one link, or only fixed joints): "
+            "grasp generation (IK on its joints) needs at least one revolute, continuous or prismatic joint"
+        )
     hand_arrays = inputs.hand(hand_name)
     num_keypoints = len(hand.keypoints)
     rng = np.random.default_rng(config.seed)
@@ -131,8 +144,21 @@ def generate_grasps(source: Source, hand_name: str, object_names: Sequence[str],
         raise GmppError(f"{source.label}: no grasps of {hand_name} on any of {', '.join(object_names)}")
     stacked = {k: np.concatenate(v) for k, v in rows.items() if k != "objects"}
     label = source.label
-    return GeneratedGrasps(hand.name, stacked["q"], rows["objects"], stacked["rank"], stacked["index"], stacked["active"],
-                           stacked["rms"], stacked["max_error"], stacked["penetration"], label, config, timing, hand_record(hand))
+    return GeneratedGrasps(
+        hand.name,
+        stacked["q"],
+        rows["objects"],
+        stacked["rank"],
+        stacked["index"],
+        stacked["active"],
+        stacked["rms"],
+        stacked["max_error"],
+        stacked["penetration"],
+        label,
+        config,
+        timing,
+        hand_record(hand),
+    )
 
 
 def best_candidates(result, weights: np.ndarray, candidates: int) -> np.ndarray:
@@ -143,5 +169,5 @@ def best_candidates(result, weights: np.ndarray, candidates: int) -> np.ndarray:
     if candidates == 1:
         return rows
     score = result.weighted_rms(weights) + np.nan_to_num(result.penetration, nan=0.0)
-    groups = [rows[start:start + candidates] for start in range(0, len(rows), candidates)]
+    groups = [rows[start : start + candidates] for start in range(0, len(rows), candidates)]
     return np.array([group[np.argmin(score[group])] for group in groups])

@@ -187,22 +187,28 @@ def _apply(frames: torch.Tensor, link: torch.Tensor, local: torch.Tensor) -> tor
 
 def _skew(v: torch.Tensor) -> torch.Tensor:
     zero = torch.zeros_like(v[..., 0])
-    return torch.stack([
-        torch.stack([zero, -v[..., 2], v[..., 1]], -1),
-        torch.stack([v[..., 2], zero, -v[..., 0]], -1),
-        torch.stack([-v[..., 1], v[..., 0], zero], -1),
-    ], -2)
+    return torch.stack(
+        [
+            torch.stack([zero, -v[..., 2], v[..., 1]], -1),
+            torch.stack([v[..., 2], zero, -v[..., 0]], -1),
+            torch.stack([-v[..., 1], v[..., 0], zero], -1),
+        ],
+        -2,
+    )
 
 
 def _rodrigues(vector: torch.Tensor) -> torch.Tensor:
     """(..., 3) axis-angle -> (..., 3, 3) rotation matrices (exact, stable near zero)."""
     angle = vector.norm(dim=-1, keepdim=True)[..., None]
     zero = torch.zeros_like(vector[..., 0])
-    k = torch.stack([
-        torch.stack([zero, -vector[..., 2], vector[..., 1]], -1),
-        torch.stack([vector[..., 2], zero, -vector[..., 0]], -1),
-        torch.stack([-vector[..., 1], vector[..., 0], zero], -1),
-    ], -2)
+    k = torch.stack(
+        [
+            torch.stack([zero, -vector[..., 2], vector[..., 1]], -1),
+            torch.stack([vector[..., 2], zero, -vector[..., 0]], -1),
+            torch.stack([-vector[..., 1], vector[..., 0], zero], -1),
+        ],
+        -2,
+    )
     small = angle < 1e-8
     safe = torch.where(small, torch.ones_like(angle), angle)
     a = torch.where(small, 1.0 - angle**2 / 6.0, torch.sin(safe) / safe)
@@ -250,7 +256,9 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
         unsolved = np.flatnonzero(_cost(problem, x, base)[:, 0].numpy() > config.restart_below**2 * len(hand.keypoints))
         if len(unsolved):
             subset = _Problem(hand, torch.as_tensor(targets[unsolved]), torch.as_tensor(w[unsolved]), problem.sdf, surface, config.penetration_weight)
-            more_x, more_base = _levenberg_marquardt(subset, _initial_poses(hand, targets[unsolved], w[unsolved], config.initial_poses, rng, random_only=True), config)
+            more_x, more_base = _levenberg_marquardt(
+                subset, _initial_poses(hand, targets[unsolved], w[unsolved], config.initial_poses, rng, random_only=True), config
+            )
             pad = more_x.shape[1]
             x = torch.cat([x, x.repeat(1, pad, 1)], dim=1)
             base = torch.cat([base, base.repeat(1, pad, 1, 1)], dim=1)
@@ -289,7 +297,9 @@ def _cost(problem: _Problem, x: torch.Tensor, base: torch.Tensor) -> torch.Tenso
     return problem.residuals(x, base).pow(2).sum(-1)
 
 
-def _initial_poses(hand, targets: np.ndarray, weights: np.ndarray, count: int, rng: np.random.Generator, random_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _initial_poses(
+    hand, targets: np.ndarray, weights: np.ndarray, count: int, rng: np.random.Generator, random_only: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """(B, K, 6 + D) variables and (B, K, 3, 3) base rotations. The heuristic start (the only one of the
     "geomatch" preset): joints at rest, the rotation and translation a Kabsch fit of the rest keypoints to the
     targets. Further starts (all K with `random_only`): random joints within the limits, each with its own fit."""

@@ -16,7 +16,6 @@ STATIC_HAND_KEYS = ("points", "normals", "knn", "link_index", "keypoint_link", "
 STATIC_OBJECT_KEYS = ("points", "normals", "knn")
 
 
-
 class DatasetInputs:
     """Static model inputs (hands/<name>, objects/<name>) read from a gmpp dataset file."""
 

@@ -21,7 +21,6 @@ BASELINES = {
 }
 
 
-
 @dataclass(frozen=True)
 class Source:
     """Where a hand's contacts come from: `kind` "model" (a trained GraspModel, `model`) or a baseline of
@@ -67,7 +66,6 @@ class Source:
             return self.kind
         weights = hashlib.sha256(b"".join(p.detach().cpu().numpy().tobytes() for p in self.model.state_dict().values())).hexdigest()
         return {"variant": self.model.variant, "weights": weights}
-
 
 
 @dataclass

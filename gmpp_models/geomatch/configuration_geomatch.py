@@ -33,7 +33,8 @@ class GeoMatchConfig(GraspModelConfig):
         return {
             "A1 token axis": "n/a (GeoMatch has no transformer)",
             **dict.fromkeys(("A4 morphology GCN", "A9 padding", "A10-A13 morphology data"), NO_MORPHOLOGY),
-            "A15 encoder source": "this model can supply GeoMatch++'s encoders" + (" (gather bug on: not suitable, A15 wants it fixed)" if self.reference_gather_bug else " (gather fixed)"),
+            "A15 encoder source": "this model can supply GeoMatch++'s encoders"
+            + (" (gather bug on: not suitable, A15 wants it fixed)" if self.reference_gather_bug else " (gather fixed)"),
             "A16 what is frozen": "n/a (GeoMatch trains everything)",
             "A18 point-cloud-only": "n/a",
             "A19 joint features": "not used by this model",

@@ -42,6 +42,9 @@ class GeoMatch(GraspModel):
         else:
             condition_embedding = keypoint_embedding
         return Encoding(
-            points=points, point_embedding=object_embedding, keypoint_embedding=keypoint_embedding,
-            point_features=self.object_proj(object_embedding), conditions=self.gripper_proj(condition_embedding),
+            points=points,
+            point_embedding=object_embedding,
+            keypoint_embedding=keypoint_embedding,
+            point_features=self.object_proj(object_embedding),
+            conditions=self.gripper_proj(condition_embedding),
         )

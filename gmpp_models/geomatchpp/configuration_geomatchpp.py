@@ -109,8 +109,10 @@ class GeoMatchPPConfig(GraspModelConfig):
         if mode == "scratch" and init_encoders:
             raise GmppError(f"'{variant}' trains its encoders from scratch: drop --init-encoders, or add --freeze-encoders / --finetune-encoders")
         if mode != "scratch" and not init_encoders:
-            raise GmppError(f"'{variant}' {'freezes' if mode == 'frozen' else 'fine-tunes'} GeoMatch encoders (A16): pass --init-encoders CKPT "
-                            f"(a geomatch checkpoint trained on the same split and preprocessing), or train '{variant.replace('geomatchpp', 'geomatchpp_scratch', 1)}'")
+            raise GmppError(
+                f"'{variant}' {'freezes' if mode == 'frozen' else 'fine-tunes'} GeoMatch encoders (A16): pass --init-encoders CKPT "
+                f"(a geomatch checkpoint trained on the same split and preprocessing), or train '{variant.replace('geomatchpp', 'geomatchpp_scratch', 1)}'"
+            )
         return self.replace(encoders=mode)
 
     def card_decisions(self, data: dict | None, training: dict | None, encoder_init: dict | None) -> dict[str, str]:
@@ -126,26 +128,47 @@ class GeoMatchPPConfig(GraspModelConfig):
         else:
             source = f"{encoder_init.get('path')} ({encoder_init.get('variant')}, same preprocessing and split: checked)"
         return {
-            "A1 token axis": (f"{axis}; {self.num_blocks} encoder + decoder block, {self.num_heads} heads, ff {self.ff_dim}, no dropout, "
-                              f"pre-LN + final LN, separate T_O/T_{'M' if morph else 'G'}"),
-            "A4 morphology GCN": (f"GraphConv F->{self.gcn_hidden}, {self.gcn_layers} x {self.gcn_hidden}->{self.gcn_hidden}, Linear ->{self.embed_dim}, "
-                                  f"F = {self.feature_set} features") if morph else NO_MORPHOLOGY,
-            "A9 padding": (f"padded F_M rows zeroed after the GCN and after T_M; key-padding masks {'on' if self.mask_padding else 'off (paper as written)'}"
-                           if morph else NO_MORPHOLOGY),
-            "A10-A13 morphology data": ("from the dataset (gmpp_data.morphology): root offset zero (A10 a), meshless links centre = link origin and size 0 (A11), "
-                                        "OBB of the posed visual meshes (A12); the model row-normalises joint edges + I with a zero-degree guard (A13)"
-                                        if morph else NO_MORPHOLOGY),
+            "A1 token axis": (
+                f"{axis}; {self.num_blocks} encoder + decoder block, {self.num_heads} heads, ff {self.ff_dim}, no dropout, "
+                f"pre-LN + final LN, separate T_O/T_{'M' if morph else 'G'}"
+            ),
+            "A4 morphology GCN": (
+                f"GraphConv F->{self.gcn_hidden}, {self.gcn_layers} x {self.gcn_hidden}->{self.gcn_hidden}, Linear ->{self.embed_dim}, "
+                f"F = {self.feature_set} features"
+            )
+            if morph
+            else NO_MORPHOLOGY,
+            "A9 padding": (
+                f"padded F_M rows zeroed after the GCN and after T_M; key-padding masks {'on' if self.mask_padding else 'off (paper as written)'}"
+                if morph
+                else NO_MORPHOLOGY
+            ),
+            "A10-A13 morphology data": (
+                "from the dataset (gmpp_data.morphology): root offset zero (A10 a), meshless links centre = link origin and size 0 (A11), "
+                "OBB of the posed visual meshes (A12); the model row-normalises joint edges + I with a zero-degree guard (A13)"
+                if morph
+                else NO_MORPHOLOGY
+            ),
             "A15 encoder source": source,
-            "A16 what is frozen": {"frozen": "object and gripper GCNs frozen; morphology GCN, transformers, projections and AR heads trained",
-                                   "finetune": "object and gripper GCNs initialised from GeoMatch and fine-tuned",
-                                   "scratch": "every module trained from scratch"}[self.encoders],
-            "A18 point-cloud-only": "yes: T_G(F_G, F_O) replaces T_M, T_O attends to the gripper points, AR input 128 + 3n" if not morph else "no (morphology used)",
-            "A19 joint features": ("axis URDF-local, limits [lower, upper], zero for fixed joints and the root, attributed to the child link (dataset)"
-                                   if self.feature_set == "joints" else "not used by this model"),
+            "A16 what is frozen": {
+                "frozen": "object and gripper GCNs frozen; morphology GCN, transformers, projections and AR heads trained",
+                "finetune": "object and gripper GCNs initialised from GeoMatch and fine-tuned",
+                "scratch": "every module trained from scratch",
+            }[self.encoders],
+            "A18 point-cloud-only": "yes: T_G(F_G, F_O) replaces T_M, T_O attends to the gripper points, AR input 128 + 3n"
+            if not morph
+            else "no (morphology used)",
+            "A19 joint features": (
+                "axis URDF-local, limits [lower, upper], zero for fixed joints and the root, attributed to the child link (dataset)"
+                if self.feature_set == "joints"
+                else "not used by this model"
+            ),
         }
 
     def card_deviations(self, training: dict | None) -> list[str]:
-        out = ["attention uses torch's fused scaled_dot_product_attention; LayerNorm is torch's (DCP divides by the unbiased std + eps: a 0.1 % scale difference the gain absorbs)"]
+        out = [
+            "attention uses torch's fused scaled_dot_product_attention; LayerNorm is torch's (DCP divides by the unbiased std + eps: a 0.1 % scale difference the gain absorbs)"
+        ]
         if self.mask_padding and self.use_morphology:
             out.append("key-padding masks on padded morphology nodes (A9; the paper does not mask)")
         if self.attention_axis == "channels":
@@ -157,10 +180,14 @@ class GeoMatchPPConfig(GraspModelConfig):
         features = super().input_features()
         if self.use_morphology:
             m = self.max_nodes
-            features.update({
-                "node_features": ("B", m, self.morphology_features), "adjacency": ("B", m, m), "node_mask": ("B", m),
-                "keypoint_node_index": ("B", self.num_keypoints),
-            })
+            features.update(
+                {
+                    "node_features": ("B", m, self.morphology_features),
+                    "adjacency": ("B", m, m),
+                    "node_mask": ("B", m),
+                    "keypoint_node_index": ("B", self.num_keypoints),
+                }
+            )
         if self.attention_axis == "channels":
             features["object_points"] = ("B", self.object_points, 3)
             features["object_knn"] = ("B", self.object_points, "k")
@@ -180,5 +207,11 @@ register_variant("geomatchpp_scratch", "geomatchpp", "GeoMatch++ with encoders t
 register_variant("geomatchpp_pointcloud", "geomatchpp", "GeoMatch++ without morphology: T_G over the gripper cloud (ablation Q2, A18)", use_morphology=False)
 register_variant("geomatchpp_joints", "geomatchpp", "GeoMatch++ with joint features only: offset, axis, limits (ablation Q3)", feature_set="joints")
 register_variant("geomatchpp_links", "geomatchpp", "GeoMatch++ with link features only: origin, centre, size (ablation Q3)", feature_set="links")
-register_variant("geomatchpp_channels", "geomatchpp", "GeoMatch++ with channel tokens (A1b reading; S_O-wide T_O)",
-                 attention_axis="channels", object_points=OBJECT_POINTS, mask_padding=False)
+register_variant(
+    "geomatchpp_channels",
+    "geomatchpp",
+    "GeoMatch++ with channel tokens (A1b reading; S_O-wide T_O)",
+    attention_axis="channels",
+    object_points=OBJECT_POINTS,
+    mask_padding=False,
+)

@@ -13,6 +13,7 @@ from gmpp_models.geomatchpp.configuration_geomatchpp import GeoMatchPPConfig
 from gmpp_models.layers import GCN, ARHeads, MorphologyGCN, Transformer, knn_graph
 from gmpp_models.modeling import Encoding, GraspModel, gather_rows
 
+
 class GeoMatchPP(GraspModel):
     """F_O, F_G (GeoMatch's GCNs, A15/A16) and F_M (morphology GCN), all unit length (A8);
     F̂_O = F_O + T_O(F_O, F_M), F̂_M = F_M + T_M(F_M, F_O) (separate weights; key-padding masks on padded nodes,
@@ -70,13 +71,15 @@ class GeoMatchPP(GraspModel):
         for name in self.pretrained_encoders:
             module = getattr(self, name)
             prefix = f"{name}."
-            weights = {k[len(prefix):]: v for k, v in state_dict.items() if k.startswith(prefix)}
+            weights = {k[len(prefix) :]: v for k, v in state_dict.items() if k.startswith(prefix)}
             own = module.state_dict()
             if set(weights) != set(own):
                 raise GmppError(f"{source}: has no complete {name} (a GeoMatch checkpoint is needed)")
             for key, value in weights.items():
                 if value.shape != own[key].shape:
-                    raise GmppError(f"{source}: {name}.{key} has shape {tuple(value.shape)}, this model needs {tuple(own[key].shape)} (match the sizes, e.g. geomatch_small for geomatchpp_small)")
+                    raise GmppError(
+                        f"{source}: {name}.{key} has shape {tuple(value.shape)}, this model needs {tuple(own[key].shape)} (match the sizes, e.g. geomatch_small for geomatchpp_small)"
+                    )
             module.load_state_dict(weights)
 
     def _encoder_context(self):
@@ -113,5 +116,4 @@ class GeoMatchPP(GraspModel):
             f_o_hat = f_o + self._attend(self.object_transformer, f_o, f_g_all, None, None)
             f_g_hat = f_g_all + self._attend(self.gripper_transformer, f_g_all, f_o, None, None)
             conditions = self.gripper_proj(gather_rows(f_g_hat, keypoint_index))
-        return Encoding(points=points, point_embedding=f_o_hat, keypoint_embedding=f_g,
-                        point_features=self.object_proj(f_o_hat), conditions=conditions)
+        return Encoding(points=points, point_embedding=f_o_hat, keypoint_embedding=f_g, point_features=self.object_proj(f_o_hat), conditions=conditions)

@@ -40,20 +40,27 @@ class ARHead(nn.Module):
         self.layers = nn.ModuleList(nn.Linear(hidden, hidden) for _ in range(num_hidden))
         self.out = nn.Linear(hidden, 1)
 
-    def forward(self, point_features: torch.Tensor, condition: torch.Tensor, points: torch.Tensor, previous: torch.Tensor,
-                normals: torch.Tensor | None = None, previous_normals: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        point_features: torch.Tensor,
+        condition: torch.Tensor,
+        points: torch.Tensor,
+        previous: torch.Tensor,
+        normals: torch.Tensor | None = None,
+        previous_normals: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """point_features (B, S, P), condition (B, C), points (B, S, 3), previous (B, n, 3) -> (B, S) logits;
         with `geometry`, also normals (B, S, 3) of the points and previous_normals (B, n, 3) of the contacts."""
         p, c, n = self.point_dim, self.condition_dim, self.num_previous
         weight = self.layer0.weight
-        w_points, w_condition = weight[:, :p], weight[:, p:p + c]
-        w_contacts = weight[:, p + c:p + c + 3 * n].view(-1, n, 3)  # (hidden, n, 3)
+        w_points, w_condition = weight[:, :p], weight[:, p : p + c]
+        w_contacts = weight[:, p + c : p + c + 3 * n].view(-1, n, 3)  # (hidden, n, 3)
         per_grasp = condition @ w_condition.t() + self.layer0.bias - torch.einsum("hnc,bnc->bh", w_contacts, previous)
         pre = point_features @ w_points.t() + points @ w_contacts.sum(dim=1).t() + per_grasp.unsqueeze(1)
         if self.geometry:
             distance = (points.unsqueeze(2) - previous.unsqueeze(1)).norm(dim=-1)  # (B, S, n)
             agreement = torch.einsum("bsc,bnc->bsn", normals, previous_normals)
-            pre = pre + torch.cat([distance, agreement], dim=-1) @ weight[:, p + c + 3 * n:].t()
+            pre = pre + torch.cat([distance, agreement], dim=-1) @ weight[:, p + c + 3 * n :].t()
         h = F.relu(pre)
         for layer in self.layers:
             h = F.relu(layer(h))
@@ -75,8 +82,7 @@ class ARHeads(nn.Module):
         geometry: also read distances and normal agreements to the earlier contacts (see the module doc).
     """
 
-    def __init__(self, num_keypoints: int, point_dim: int, condition_dim: int, hidden: int, num_hidden: int, checkpoint: int = 0,
-                 geometry: bool = False):
+    def __init__(self, num_keypoints: int, point_dim: int, condition_dim: int, hidden: int, num_hidden: int, checkpoint: int = 0, geometry: bool = False):
         super().__init__()
         self.heads = nn.ModuleList(ARHead(point_dim, condition_dim, n, hidden, num_hidden, geometry) for n in range(1, num_keypoints))
         self.checkpoint = int(checkpoint)
@@ -92,10 +98,21 @@ class ARHeads(nn.Module):
             return torch.cat([checkpoint(module, *chunk, use_reentrant=False) for chunk in chunks], dim=0)
         return module(*args)
 
-    def forward(self, point_features: torch.Tensor, conditions: torch.Tensor, points: torch.Tensor, contacts: torch.Tensor,
-                normals: torch.Tensor | None = None, contact_normals: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        point_features: torch.Tensor,
+        conditions: torch.Tensor,
+        points: torch.Tensor,
+        contacts: torch.Tensor,
+        normals: torch.Tensor | None = None,
+        contact_normals: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Teacher forcing: every head sees the given contacts (B, N, 3) of the keypoints before it (and, with
         `geometry`, their normals (B, N, 3)). Returns (B, S, N-1): column n-1 is keypoint n."""
-        return torch.stack([self.head(n, point_features, conditions, points, contacts[:, :n], normals,
-                                      None if contact_normals is None else contact_normals[:, :n])
-                            for n in range(1, len(self.heads) + 1)], dim=-1)
+        return torch.stack(
+            [
+                self.head(n, point_features, conditions, points, contacts[:, :n], normals, None if contact_normals is None else contact_normals[:, :n])
+                for n in range(1, len(self.heads) + 1)
+            ],
+            dim=-1,
+        )

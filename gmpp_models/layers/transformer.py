@@ -184,8 +184,7 @@ class DecoderLayer(nn.Module):
         self.norm_cross, self.cross_attention = nn.LayerNorm(dim, eps=1e-6), Attention(dim, num_heads, memory_dim)
         self.norm_ff, self.feed_forward = nn.LayerNorm(dim, eps=1e-6), FeedForward(dim, ff_dim)
 
-    def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None,
-                remake_memory=None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, memory: torch.Tensor, x_mask: torch.Tensor | None, memory_mask: torch.Tensor | None, remake_memory=None) -> torch.Tensor:
         recompute = self.self_attention.recompute
         h, saving, remake = _norm(self.norm_self, x, recompute)
         with saving:

@@ -46,8 +46,7 @@ def rng_state() -> tuple[dict, dict]:
             tensors[f"torch_cuda_{index}"] = state
     kind, keys, position, has_gauss, gauss = np.random.get_state()
     version, python_state, python_gauss = random.getstate()
-    plain = {"numpy": [kind, keys.tolist(), int(position), int(has_gauss), float(gauss)],
-             "python": [version, list(python_state), python_gauss]}
+    plain = {"numpy": [kind, keys.tolist(), int(position), int(has_gauss), float(gauss)], "python": [version, list(python_state), python_gauss]}
     return tensors, plain
 
 
@@ -67,8 +66,7 @@ def _parameter_names(model: torch.nn.Module, optimizer: torch.optim.Optimizer) -
     return [[names[id(p)] for p in group["params"]] for group in optimizer.param_groups]
 
 
-def save_checkpoint(folder: Path, model, optimizer: torch.optim.Optimizer, scaler, epoch: int, step: int,
-                    history: list[dict], metadata: dict) -> Path:
+def save_checkpoint(folder: Path, model, optimizer: torch.optim.Optimizer, scaler, epoch: int, step: int, history: list[dict], metadata: dict) -> Path:
     """Write one epoch checkpoint (atomically) and point latest.json at it."""
     folder = Path(folder)
     staging = folder.with_name(f".{folder.name}.partial")
@@ -87,13 +85,22 @@ def save_checkpoint(folder: Path, model, optimizer: torch.optim.Optimizer, scale
     save_file(tensors, staging / "optimizer.safetensors")
     rng_tensors, rng_plain = rng_state()
     save_file(rng_tensors, staging / "rng.safetensors")
-    groups = [{**{k: list(v) if isinstance(v, tuple) else v for k, v in g.items() if k != "params"}, "params": names}
-              for g, names in zip(state["param_groups"], group_names)]
-    _atomic_json(staging / "trainer_state.json", {
-        "epoch": epoch, "step": step, "param_groups": groups, "optimizer_scalars": scalars,
-        "scaler": scaler.state_dict() if scaler is not None and scaler.is_enabled() else None,
-        "rng": rng_plain, "history": history,
-    })
+    groups = [
+        {**{k: list(v) if isinstance(v, tuple) else v for k, v in g.items() if k != "params"}, "params": names}
+        for g, names in zip(state["param_groups"], group_names)
+    ]
+    _atomic_json(
+        staging / "trainer_state.json",
+        {
+            "epoch": epoch,
+            "step": step,
+            "param_groups": groups,
+            "optimizer_scalars": scalars,
+            "scaler": scaler.state_dict() if scaler is not None and scaler.is_enabled() else None,
+            "rng": rng_plain,
+            "history": history,
+        },
+    )
     if folder.exists():
         shutil.rmtree(folder)
     os.replace(staging, folder)
@@ -119,9 +126,14 @@ def read_checkpoint(folder: Path) -> dict:
     """Every file of a checkpoint, read into memory (CPU): a GmppError if any of them does not read back."""
     folder = Path(folder)
     try:
-        return {"weights": load_file(folder / "model.safetensors"), "optimizer": load_file(folder / "optimizer.safetensors"),
-                "rng": load_file(folder / "rng.safetensors"), "trainer": json.loads((folder / "trainer_state.json").read_text()),
-                "config": json.loads((folder / "config.json").read_text()), "folder": folder}
+        return {
+            "weights": load_file(folder / "model.safetensors"),
+            "optimizer": load_file(folder / "optimizer.safetensors"),
+            "rng": load_file(folder / "rng.safetensors"),
+            "trainer": json.loads((folder / "trainer_state.json").read_text()),
+            "config": json.loads((folder / "config.json").read_text()),
+            "folder": folder,
+        }
     except (OSError, ValueError, SafetensorError) as error:  # json.JSONDecodeError is a ValueError
         raise GmppError(f"{folder.name}: damaged checkpoint ({first_line(error, 120)})") from None
 

@@ -129,16 +129,33 @@ class TrainConfig:
     def command_line(self) -> str:
         """The canonical `gmpp train` line of this configuration (options that differ from their defaults)."""
         defaults = TrainConfig(data=self.data)
-        flags = {"holdout_hand": "--holdout-hand", "split": "--split", "init_encoders": "--init-encoders", "epochs": "--epochs",
-                 "batch_size": "--batch-size", "lr": "--lr", "seed": "--seed", "workers": "--workers", "val_fraction": "--val-fraction",
-                 "val_by": "--val-by", "precision": "--precision", "device": "--device", "threads": "--threads", "keep_checkpoints": "--keep-checkpoints"}
+        flags = {
+            "holdout_hand": "--holdout-hand",
+            "split": "--split",
+            "init_encoders": "--init-encoders",
+            "epochs": "--epochs",
+            "batch_size": "--batch-size",
+            "lr": "--lr",
+            "seed": "--seed",
+            "workers": "--workers",
+            "val_fraction": "--val-fraction",
+            "val_by": "--val-by",
+            "precision": "--precision",
+            "device": "--device",
+            "threads": "--threads",
+            "keep_checkpoints": "--keep-checkpoints",
+        }
         words = ["gmpp", "train", "--data", self.data, "--model", self.model]
         for name, flag in flags.items():
             value = getattr(self, name)
             if value != getattr(defaults, name):
                 words += [flag, str(value)]
-        switches = {"freeze_encoders": ("--freeze-encoders", "--finetune-encoders"), "augment": ("--augment", "--no-augment"),
-                    "mask_inactive": ("--mask-inactive", "--keep-inactive"), "tensorboard": ("--tensorboard", "--no-tensorboard")}
+        switches = {
+            "freeze_encoders": ("--freeze-encoders", "--finetune-encoders"),
+            "augment": ("--augment", "--no-augment"),
+            "mask_inactive": ("--mask-inactive", "--keep-inactive"),
+            "tensorboard": ("--tensorboard", "--no-tensorboard"),
+        }
         for name, (on, off) in switches.items():
             value = getattr(self, name)
             if value != getattr(defaults, name):
@@ -155,5 +172,8 @@ class TrainConfig:
         """Fields (outside RESUMABLE_CHANGES) whose values differ, as 'name: old -> new'; paths (PATH_FIELDS)
         differ only when they resolve to different files or folders."""
         mine, theirs = self.to_dict(), other.to_dict()
-        return [f"{k}: {theirs[k]!r} -> {mine[k]!r}" for k in mine if k not in RESUMABLE_CHANGES and mine[k] != theirs[k]
-                and not (k in PATH_FIELDS and same_path(mine[k], theirs[k]))]
+        return [
+            f"{k}: {theirs[k]!r} -> {mine[k]!r}"
+            for k in mine
+            if k not in RESUMABLE_CHANGES and mine[k] != theirs[k] and not (k in PATH_FIELDS and same_path(mine[k], theirs[k]))
+        ]

@@ -23,7 +23,6 @@ from gmpp_data.errors import GmppError
 from gmpp_models.pretrained import preprocess_differences
 
 
-
 @dataclass
 class TrainingData:
     """train / validation datasets (validation may be None) and the record of what they are."""
@@ -50,7 +49,7 @@ def prepare_data(path: str, split: str, feature_set: str, val_fraction: float, v
     info = dataset_info(path)
     check_readable(path)
     if split not in info["splits"]:
-        held = [name[len("holdout_"):] for name in info["splits"] if name.startswith("holdout_")]
+        held = [name[len("holdout_") :] for name in info["splits"] if name.startswith("holdout_")]
         raise GmppError(f"{path}: no split '{split}' (stored: {', '.join(sorted(info['splits']))}; hands that can be held out: {', '.join(held) or 'none'})")
     chosen = info["splits"][split]
     train_objects = sorted(chosen["train_objects"])
@@ -75,7 +74,9 @@ def prepare_data(path: str, split: str, feature_set: str, val_fraction: float, v
         fit_objects = train_objects
         carve = {"by": "grasps", "fraction": val_fraction, "seed": seed, "objects": []}
     if len(train) == 0:
-        raise GmppError(f"{path}: split '{split}' leaves no training grasps (train hands {', '.join(chosen['train_hands'])}, objects {', '.join(fit_objects) or 'none'})")
+        raise GmppError(
+            f"{path}: split '{split}' leaves no training grasps (train hands {', '.join(chosen['train_hands'])}, objects {', '.join(fit_objects) or 'none'})"
+        )
     spec = data_spec(path, info, split, feature_set)
     spec["validation"] = carve
     spec["grasps"] = {"train": len(train), "validation": len(validation) if validation is not None else 0}
@@ -89,13 +90,20 @@ def data_spec(path: str, info: dict, split: str, feature_set: str) -> dict:
     config = info["config"]
     provenance = json.dumps(info.get("provenance", {}), sort_keys=True).encode()
     return {
-        "dataset": Path(path).name, "schema_version": info["schema_version"], "dataset_gmpp_version": info["gmpp_version"],
+        "dataset": Path(path).name,
+        "schema_version": info["schema_version"],
+        "dataset_gmpp_version": info["gmpp_version"],
         "provenance_sha256": hashlib.sha256(provenance).hexdigest(),
         "preprocess": dict(config),
-        "split": split, "split_rule": chosen.get("rule", ""),
-        "train_hands": sorted(chosen["train_hands"]), "held_out_hands": sorted(set(hands) - set(chosen["train_hands"])),
-        "train_objects": sorted(chosen["train_objects"]), "test_objects": sorted(chosen["test_objects"]),
-        "feature_set": feature_set, "object_points": config.get("object_points"), "gripper_points": config.get("gripper_points"),
+        "split": split,
+        "split_rule": chosen.get("rule", ""),
+        "train_hands": sorted(chosen["train_hands"]),
+        "held_out_hands": sorted(set(hands) - set(chosen["train_hands"])),
+        "train_objects": sorted(chosen["train_objects"]),
+        "test_objects": sorted(chosen["test_objects"]),
+        "feature_set": feature_set,
+        "object_points": config.get("object_points"),
+        "gripper_points": config.get("gripper_points"),
     }
 
 
@@ -120,9 +128,9 @@ def epoch_batches(count: int, batch_size: int, seed: int, epoch: int, rank: int 
     batch with fewer items than processes is dropped. One process gets exactly the global batches.
     """
     order = np.random.default_rng((seed, epoch)).permutation(count) if shuffle else np.arange(count)
-    batches = [order[i:i + batch_size] for i in range(0, count, batch_size)]
+    batches = [order[i : i + batch_size] for i in range(0, count, batch_size)]
     batches = [b for b in batches if len(b) >= world_size]
-    return [b[rank * len(b) // world_size:(rank + 1) * len(b) // world_size].tolist() for b in batches]
+    return [b[rank * len(b) // world_size : (rank + 1) * len(b) // world_size].tolist() for b in batches]
 
 
 def validation_batches(count: int, batch_size: int, rank: int = 0, world_size: int = 1) -> list[list[int]]:

@@ -108,10 +108,18 @@ def _init_encoders(model, path: str, spec: dict) -> dict:
     problems = compatibility_problems(source.data, spec)
     if problems:
         more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-        raise GmppError(f"--init-encoders {path}: trained on other data: {problems[0]}{more}; frozen encoders must come from a GeoMatch trained on the same split and preprocessing (A7, A15)")
+        raise GmppError(
+            f"--init-encoders {path}: trained on other data: {problems[0]}{more}; frozen encoders must come from a GeoMatch trained on the same split and preprocessing (A7, A15)"
+        )
     model.load_encoders(source.state_dict(), source=str(path))
-    return {"path": str(path), "variant": source.variant, "type": source.config.model_type, "split": spec["split"],
-            "reference_gather_bug": source.config.reference_gather_bug, "metrics": source.metrics}
+    return {
+        "path": str(path),
+        "variant": source.variant,
+        "type": source.config.model_type,
+        "split": spec["split"],
+        "reference_gather_bug": source.config.reference_gather_bug,
+        "metrics": source.metrics,
+    }
 
 
 def _evaluate(model, data: TrainingData, batch_size: int, device: torch.device, precision: str, dist_state, workers: int) -> EpochSums:
@@ -205,12 +213,24 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
         model.encoder_init = saved_state["config"].get("encoder_init")
     model.data = data.spec
     model.training_info = {
-        "command": config.command, "model": config.model, "epochs": epochs, "batch_size": batch_size, "lr": lr,
-        "betas": list(model_cfg.betas), "grad_clip_value": model_cfg.grad_clip_value, "seed": config.seed,
-        "precision": precision, "world_size": dist_state.world_size, "device": device.type,
-        "threads": torch.get_num_threads() if device.type == "cpu" else None, "augment": config.augment,
-        "mask_inactive": model_cfg.mask_inactive, "init_encoders": config.init_encoders,
-        "val_fraction": config.val_fraction, "val_by": config.val_by, "workers": config.workers,
+        "command": config.command,
+        "model": config.model,
+        "epochs": epochs,
+        "batch_size": batch_size,
+        "lr": lr,
+        "betas": list(model_cfg.betas),
+        "grad_clip_value": model_cfg.grad_clip_value,
+        "seed": config.seed,
+        "precision": precision,
+        "world_size": dist_state.world_size,
+        "device": device.type,
+        "threads": torch.get_num_threads() if device.type == "cpu" else None,
+        "augment": config.augment,
+        "mask_inactive": model_cfg.mask_inactive,
+        "init_encoders": config.init_encoders,
+        "val_fraction": config.val_fraction,
+        "val_by": config.val_by,
+        "workers": config.workers,
     }
     model.to(device)
     trainable = [p for p in model.parameters() if p.requires_grad]
@@ -227,16 +247,37 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
     if dist_state.is_main:
         out.mkdir(parents=True, exist_ok=True)
         writer = MetricsWriter(out, history, config.tensorboard)
-        run = {"train_config": config.to_dict(), "resolved_paths": _resolved_paths(config), "resolved": model.training_info, "variant": config.model,
-               "model_config": model_cfg.to_dict(), "data": data.spec, "tensorboard": writer.tensorboard_status,
-               "versions": {"gmpp": gmpp_data.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()}}
+        run = {
+            "train_config": config.to_dict(),
+            "resolved_paths": _resolved_paths(config),
+            "resolved": model.training_info,
+            "variant": config.model,
+            "model_config": model_cfg.to_dict(),
+            "data": data.spec,
+            "tensorboard": writer.tensorboard_status,
+            "versions": {"gmpp": gmpp_data.__version__, "torch": torch.__version__, "numpy": np.__version__, "python": platform.python_version()},
+        }
         atomic_write(out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
         if callbacks.on_start:
-            callbacks.on_start({"model": config.model, "parameters": model.num_parameters(), "trainable": model.num_parameters(trainable_only=True),
-                                "train_grasps": data.spec["grasps"]["train"], "validation_grasps": data.spec["grasps"]["validation"],
-                                "device": str(device), "precision": precision, "processes": dist_state.world_size,
-                                "epochs": epochs, "batch_size": batch_size, "lr": lr, "resumed_from": resumed_from, "skipped_checkpoints": skipped, "out": str(out),
-                                "tensorboard": writer.tensorboard_status})
+            callbacks.on_start(
+                {
+                    "model": config.model,
+                    "parameters": model.num_parameters(),
+                    "trainable": model.num_parameters(trainable_only=True),
+                    "train_grasps": data.spec["grasps"]["train"],
+                    "validation_grasps": data.spec["grasps"]["validation"],
+                    "device": str(device),
+                    "precision": precision,
+                    "processes": dist_state.world_size,
+                    "epochs": epochs,
+                    "batch_size": batch_size,
+                    "lr": lr,
+                    "resumed_from": resumed_from,
+                    "skipped_checkpoints": skipped,
+                    "out": str(out),
+                    "tensorboard": writer.tensorboard_status,
+                }
+            )
 
     c = model_cfg
     world = dist_state.world_size
@@ -244,8 +285,14 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
         for epoch in range(start_epoch, epochs + 1):
             data.set_epoch(epoch, config.seed)
             batches = epoch_batches(len(data.train), batch_size, config.seed, epoch, dist_state.rank, world)
-            loader = DataLoader(data.train, batch_sampler=batches, num_workers=config.workers, collate_fn=collate_grasps,
-                                pin_memory=device.type == "cuda", generator=torch.Generator().manual_seed(config.seed + epoch))
+            loader = DataLoader(
+                data.train,
+                batch_sampler=batches,
+                num_workers=config.workers,
+                collate_fn=collate_grasps,
+                pin_memory=device.type == "cuda",
+                generator=torch.Generator().manual_seed(config.seed + epoch),
+            )
             if dist_state.is_main and callbacks.on_epoch_start:
                 callbacks.on_epoch_start(epoch, len(batches))
             network.train()
@@ -275,10 +322,15 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
             distributed.all_sum(sums.values, dist_state)
             validation = _evaluate(model, data, batch_size, device, precision, dist_state, config.workers)
             distributed.all_sum(validation.values, dist_state)
-            row = {"epoch": epoch, "step": step, "lr": lr,
-                   **sums.summary("train", c.contact_loss_weight, c.ar_loss_weight),
-                   **validation.summary("val", c.contact_loss_weight, c.ar_loss_weight),
-                   "epoch_time_s": elapsed, "train_samples_per_s": sums.values[-1].item() / elapsed if elapsed > 0 else float("nan")}
+            row = {
+                "epoch": epoch,
+                "step": step,
+                "lr": lr,
+                **sums.summary("train", c.contact_loss_weight, c.ar_loss_weight),
+                **validation.summary("val", c.contact_loss_weight, c.ar_loss_weight),
+                "epoch_time_s": elapsed,
+                "train_samples_per_s": sums.values[-1].item() / elapsed if elapsed > 0 else float("nan"),
+            }
             history.append(row)
             if dist_state.is_main:
                 writer.add(row)

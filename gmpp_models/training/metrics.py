@@ -9,8 +9,21 @@ from pathlib import Path
 import torch
 
 # accumulated per epoch, in this order (a fixed layout so that one all-reduce sums them over processes)
-SUMS = ("contact_sum", "contact_count", "ar_sum", "ar_count", "contact_top1_kp0", "contact_top1_kp0_total",
-        "contact_top1", "contact_top1_total", "ar_top1", "ar_top1_total", "embedding_norm", "batches", "samples")
+SUMS = (
+    "contact_sum",
+    "contact_count",
+    "ar_sum",
+    "ar_count",
+    "contact_top1_kp0",
+    "contact_top1_kp0_total",
+    "contact_top1",
+    "contact_top1_total",
+    "ar_top1",
+    "ar_top1_total",
+    "embedding_norm",
+    "batches",
+    "samples",
+)
 
 
 class EpochSums:
@@ -20,10 +33,17 @@ class EpochSums:
         self.values = torch.zeros(len(SUMS), dtype=torch.float64, device=device)
 
     def add(self, terms, counts: dict, embedding_norm: torch.Tensor, samples: int) -> None:
-        update = {"contact_sum": terms.contact_sum, "contact_count": terms.contact_count, "ar_sum": terms.ar_sum,
-                  "ar_count": terms.ar_count, "embedding_norm": embedding_norm, **counts}
-        row = torch.stack([update[name].detach().double() if name in update else torch.zeros((), dtype=torch.float64, device=self.values.device)
-                           for name in SUMS])
+        update = {
+            "contact_sum": terms.contact_sum,
+            "contact_count": terms.contact_count,
+            "ar_sum": terms.ar_sum,
+            "ar_count": terms.ar_count,
+            "embedding_norm": embedding_norm,
+            **counts,
+        }
+        row = torch.stack(
+            [update[name].detach().double() if name in update else torch.zeros((), dtype=torch.float64, device=self.values.device) for name in SUMS]
+        )
         row[SUMS.index("batches")] = 1.0
         row[SUMS.index("samples")] = float(samples)
         self.values += row
@@ -39,10 +59,14 @@ class EpochSums:
 
         contact, ar = ratio("contact_sum", "contact_count"), ratio("ar_sum", "ar_count")
         return {
-            f"{prefix}_loss": contact_weight * contact + ar_weight * ar, f"{prefix}_contact_loss": contact, f"{prefix}_ar_loss": ar,
+            f"{prefix}_loss": contact_weight * contact + ar_weight * ar,
+            f"{prefix}_contact_loss": contact,
+            f"{prefix}_ar_loss": ar,
             f"{prefix}_contact_top1_kp0": ratio("contact_top1_kp0", "contact_top1_kp0_total"),
-            f"{prefix}_contact_top1": ratio("contact_top1", "contact_top1_total"), f"{prefix}_ar_top1": ratio("ar_top1", "ar_top1_total"),
-            f"{prefix}_embedding_norm": v["embedding_norm"] / v["batches"], f"{prefix}_grasps": int(v["samples"]),
+            f"{prefix}_contact_top1": ratio("contact_top1", "contact_top1_total"),
+            f"{prefix}_ar_top1": ratio("ar_top1", "ar_top1_total"),
+            f"{prefix}_embedding_norm": v["embedding_norm"] / v["batches"],
+            f"{prefix}_grasps": int(v["samples"]),
         }
 
 

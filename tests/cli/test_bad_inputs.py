@@ -69,43 +69,153 @@ class Case:
     says: str  # a fragment the message must contain
 
 
-ENTITY_BOMB = ('<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;">]>'
-               '<robot name="&b;"><link name="a"/></robot>')
+ENTITY_BOMB = '<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY a "aaaaaaaaaa"><!ENTITY b "&a;&a;&a;&a;&a;&a;">]><robot name="&b;"><link name="a"/></robot>'
 ALIAS_PROTOCOL = 'name: bomb\nversion: 1\ndescription: &a ["x", "x", "x"]\nreference: [*a, *a]\nextends: gendexgrasp\n'
 
 CASES = [
     Case("preprocess", "MultiDex file that does not exist", lambda d, s: ["preprocess", "--multidex", d / "none.pt", "--out", "OUT.h5"], "none.pt"),
-    Case("preprocess", "MultiDex file that is text, not a torch file", lambda d, s: ["preprocess", "--multidex", _text(d / "grasps.pt", "hello"), "--out", "OUT.h5"], "grasps.pt"),
+    Case(
+        "preprocess",
+        "MultiDex file that is text, not a torch file",
+        lambda d, s: ["preprocess", "--multidex", _text(d / "grasps.pt", "hello"), "--out", "OUT.h5"],
+        "grasps.pt",
+    ),
     Case("preprocess", "MultiDex file holding a code-running pickle", lambda d, s: ["preprocess", "--multidex", s["pickle"], "--out", "OUT.h5"], "pickle.pt"),
-    Case("preprocess", "an object that does not exist", lambda d, s: ["preprocess", "--multidex", PINCH, "--objects", "primitive+nothing", "--out", "OUT.h5"], "primitive+nothing"),
-    Case("preprocess", "output folder under a regular file", lambda d, s: ["preprocess", "--multidex", PINCH, "--out", _text(d / "file", "x") / "out.h5"], "file"),
+    Case(
+        "preprocess",
+        "an object that does not exist",
+        lambda d, s: ["preprocess", "--multidex", PINCH, "--objects", "primitive+nothing", "--out", "OUT.h5"],
+        "primitive+nothing",
+    ),
+    Case(
+        "preprocess", "output folder under a regular file", lambda d, s: ["preprocess", "--multidex", PINCH, "--out", _text(d / "file", "x") / "out.h5"], "file"
+    ),
     Case("preprocess", "a negative point count", lambda d, s: ["preprocess", "--multidex", PINCH, "--object-points", "-5", "--out", "OUT.h5"], "object_points"),
     Case("info", "a file that is not HDF5", lambda d, s: ["info", _text(d / "data.h5", "not hdf5")], "not a readable HDF5 file"),
     Case("validate", "an HDF5 file that is not a gmpp dataset", lambda d, s: ["validate", s["foreign"]], "not a gmpp dataset"),
-    Case("info", "a dataset whose preprocessing did not finish", lambda d, s: ["info", _incomplete_dataset(s["data"], d / "incomplete.h5")], "incomplete dataset"),
+    Case(
+        "info", "a dataset whose preprocessing did not finish", lambda d, s: ["info", _incomplete_dataset(s["data"], d / "incomplete.h5")], "incomplete dataset"
+    ),
     Case("train", "a dataset that does not exist", lambda d, s: ["train", "--data", d / "none.h5", "--model", "geomatch_small", "--out", "OUT"], "not found"),
-    Case("train", "a dataset with a damaged gzip chunk", lambda d, s: ["train", "--data", damage_first_chunk(s["data"], d / "damaged.h5", "grasps/proc_pinch2/soft_contact"), "--model", "geomatch_small", "--out", "OUT"], "damaged dataset"),
+    Case(
+        "train",
+        "a dataset with a damaged gzip chunk",
+        lambda d, s: [
+            "train",
+            "--data",
+            damage_first_chunk(s["data"], d / "damaged.h5", "grasps/proc_pinch2/soft_contact"),
+            "--model",
+            "geomatch_small",
+            "--out",
+            "OUT",
+        ],
+        "damaged dataset",
+    ),
     Case("train", "an unknown model", lambda d, s: ["train", "--data", s["data"], "--model", "no_such_model", "--out", "OUT"], "no_such_model"),
-    Case("train", "a split the dataset does not have", lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--split", "holdout_nobody", "--out", "OUT"], "holdout_nobody"),
-    Case("train", "--resume of a folder with no run", lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--resume", "--out", "OUT"], "nothing to resume"),
-    Case("train", "a model argument the model does not have", lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--model-arg", "wings=2", "--out", "OUT"], "wings"),
+    Case(
+        "train",
+        "a split the dataset does not have",
+        lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--split", "holdout_nobody", "--out", "OUT"],
+        "holdout_nobody",
+    ),
+    Case(
+        "train",
+        "--resume of a folder with no run",
+        lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--resume", "--out", "OUT"],
+        "nothing to resume",
+    ),
+    Case(
+        "train",
+        "a model argument the model does not have",
+        lambda d, s: ["train", "--data", s["data"], "--model", "geomatch_small", "--model-arg", "wings=2", "--out", "OUT"],
+        "wings",
+    ),
     Case("simulate", "a grasp file that does not exist", lambda d, s: ["simulate", d / "none.pt", "--out", "OUT.json"], "none.pt"),
     Case("simulate", "a protocol override without '='", lambda d, s: ["simulate", s["grasps"], "--set", "push.duration", "--out", "OUT.json"], "push.duration"),
     Case("simulate", "a protocol override of an unknown key", lambda d, s: ["simulate", s["grasps"], "--set", "push.wind=3", "--out", "OUT.json"], "wind"),
-    Case("simulate", "a protocol YAML with nested aliases", lambda d, s: ["simulate", s["grasps"], "--protocol", _text(d / "bomb.yaml", ALIAS_PROTOCOL), "--out", "OUT.json"], "bomb.yaml"),
+    Case(
+        "simulate",
+        "a protocol YAML with nested aliases",
+        lambda d, s: ["simulate", s["grasps"], "--protocol", _text(d / "bomb.yaml", ALIAS_PROTOCOL), "--out", "OUT.json"],
+        "bomb.yaml",
+    ),
     Case("simulate", "an unknown protocol preset", lambda d, s: ["simulate", s["grasps"], "--protocol", "lenient", "--out", "OUT.json"], "lenient"),
-    Case("generate", "a checkpoint folder that does not exist", lambda d, s: ["generate", "--model", d / "ckpt", "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"], "ckpt"),
-    Case("generate", "a checkpoint whose weights are NaN", lambda d, s: ["generate", "--model", s["nan"], "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"], "NaN"),
-    Case("generate", "a hand the dataset does not have", lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "no_hand", "--objects", "primitive+ball", "--out", "OUT.pt"], "no hand 'no_hand' in the dataset (it has: proc_pinch2)"),
-    Case("generate", "ranks that are not numbers", lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "proc_pinch2", "--ranks", "a,b", "--objects", "primitive+ball", "--out", "OUT.pt"], "ranks"),
-    Case("synthesize", "a URDF that does not exist", lambda d, s: ["synthesize", "--hand", d / "none.urdf", "--objects", "primitive+ball", "--out", "OUT"], "none.urdf"),
-    Case("synthesize", "a URDF that is malformed XML", lambda d, s: ["synthesize", "--hand", _text(d / "bad.urdf", "<robot name='r'><link name='a'>"), "--objects", "primitive+ball", "--out", "OUT"], "malformed XML"),
-    Case("synthesize", "a URDF with an XML entity bomb", lambda d, s: ["synthesize", "--hand", _text(d / "bomb.urdf", ENTITY_BOMB), "--objects", "primitive+ball", "--out", "OUT"], "entities"),
-    Case("synthesize", "a hand without movable joints", lambda d, s: ["synthesize", "--hand", _fixed_only(d / "fixed.urdf"), "--objects", "primitive+ball", "--out", "OUT"], "no movable joint"),
-    Case("synthesize", "an unknown built-in hand name", lambda d, s: ["synthesize", "--hand", "no_such_hand", "--objects", "primitive+ball", "--out", "OUT"], "no_such_hand"),
+    Case(
+        "generate",
+        "a checkpoint folder that does not exist",
+        lambda d, s: ["generate", "--model", d / "ckpt", "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"],
+        "ckpt",
+    ),
+    Case(
+        "generate",
+        "a checkpoint whose weights are NaN",
+        lambda d, s: ["generate", "--model", s["nan"], "--data", s["data"], "--hand", "proc_pinch2", "--objects", "primitive+ball", "--out", "OUT.pt"],
+        "NaN",
+    ),
+    Case(
+        "generate",
+        "a hand the dataset does not have",
+        lambda d, s: ["generate", "--model", "random", "--data", s["data"], "--hand", "no_hand", "--objects", "primitive+ball", "--out", "OUT.pt"],
+        "no hand 'no_hand' in the dataset (it has: proc_pinch2)",
+    ),
+    Case(
+        "generate",
+        "ranks that are not numbers",
+        lambda d, s: [
+            "generate",
+            "--model",
+            "random",
+            "--data",
+            s["data"],
+            "--hand",
+            "proc_pinch2",
+            "--ranks",
+            "a,b",
+            "--objects",
+            "primitive+ball",
+            "--out",
+            "OUT.pt",
+        ],
+        "ranks",
+    ),
+    Case(
+        "synthesize",
+        "a URDF that does not exist",
+        lambda d, s: ["synthesize", "--hand", d / "none.urdf", "--objects", "primitive+ball", "--out", "OUT"],
+        "none.urdf",
+    ),
+    Case(
+        "synthesize",
+        "a URDF that is malformed XML",
+        lambda d, s: ["synthesize", "--hand", _text(d / "bad.urdf", "<robot name='r'><link name='a'>"), "--objects", "primitive+ball", "--out", "OUT"],
+        "malformed XML",
+    ),
+    Case(
+        "synthesize",
+        "a URDF with an XML entity bomb",
+        lambda d, s: ["synthesize", "--hand", _text(d / "bomb.urdf", ENTITY_BOMB), "--objects", "primitive+ball", "--out", "OUT"],
+        "entities",
+    ),
+    Case(
+        "synthesize",
+        "a hand without movable joints",
+        lambda d, s: ["synthesize", "--hand", _fixed_only(d / "fixed.urdf"), "--objects", "primitive+ball", "--out", "OUT"],
+        "no movable joint",
+    ),
+    Case(
+        "synthesize",
+        "an unknown built-in hand name",
+        lambda d, s: ["synthesize", "--hand", "no_such_hand", "--objects", "primitive+ball", "--out", "OUT"],
+        "no_such_hand",
+    ),
     Case("eval", "a zoo entry that does not exist", lambda d, s: ["eval", "--model", "zoo:nothing", "--data", s["data"], "--out", "OUT"], "nothing"),
     Case("eval", "an unknown baseline", lambda d, s: ["eval", "--baseline", "oracle", "--hand", "proc_pinch2", "--data", s["data"], "--out", "OUT"], "oracle"),
-    Case("view", "a file that is neither dataset, results nor grasps", lambda d, s: ["view", _text(d / "notes.txt", "hello"), "--headless", "--save", "OUT.rrd"], "notes.txt"),
+    Case(
+        "view",
+        "a file that is neither dataset, results nor grasps",
+        lambda d, s: ["view", _text(d / "notes.txt", "hello"), "--headless", "--save", "OUT.rrd"],
+        "notes.txt",
+    ),
     Case("assets", "a URDF whose mesh file is missing", lambda d, s: ["assets", "check", _text(d / "mesh.urdf", s["missing_mesh"])], "gone.stl"),
     Case("zoo", "an unknown zoo entry", lambda d, s: ["zoo", "show", "nothing_here"], "nothing_here"),
     Case("rebuild", "an unknown recipe", lambda d, s: ["rebuild", "everything", "--out", "OUT"], "everything"),
@@ -120,8 +230,9 @@ def shared(tmp_path_factory) -> dict:
 
     folder = tmp_path_factory.mktemp("shared")
     data = folder / "small.h5"
-    result = CliRunner().invoke(app, ["preprocess", "--multidex", str(PINCH), "--out", str(data), "--objects", "primitive+ball",
-                                      "--object-points", "256", "--gripper-points", "128"])
+    result = CliRunner().invoke(
+        app, ["preprocess", "--multidex", str(PINCH), "--out", str(data), "--objects", "primitive+ball", "--object-points", "256", "--gripper-points", "128"]
+    )
     assert result.exit_code == 0, result.output
     with open(folder / "pickle.pt", "wb") as handle:
         pickle.dump({"metadata": Code()}, handle)
@@ -132,11 +243,19 @@ def shared(tmp_path_factory) -> dict:
 
     center = np.asarray(PROCEDURAL_GRIPPERS["proc_pinch2"].grasp_center)
     grasps = write_multidex(folder / "grasps.pt", [np.concatenate([-center, [1, 0, 0, 0, 1, 0], [0.06] * 4])], ["primitive+box_small"], ["proc_pinch2"])
-    missing_mesh = ('<robot name="m"><link name="a"><visual><geometry><mesh filename="gone.stl"/></geometry></visual></link>'
-                    '<link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
-                    '<limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>')
-    return {"data": data, "pickle": folder / "pickle.pt", "foreign": folder / "foreign.h5", "grasps": grasps,
-            "nan": _nan_checkpoint(folder / "nan"), "missing_mesh": missing_mesh}
+    missing_mesh = (
+        '<robot name="m"><link name="a"><visual><geometry><mesh filename="gone.stl"/></geometry></visual></link>'
+        '<link name="b"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>'
+        '<limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>'
+    )
+    return {
+        "data": data,
+        "pickle": folder / "pickle.pt",
+        "foreign": folder / "foreign.h5",
+        "grasps": grasps,
+        "nan": _nan_checkpoint(folder / "nan"),
+        "missing_mesh": missing_mesh,
+    }
 
 
 def _run(case: Case, folder: Path, shared: dict, capsys, monkeypatch) -> tuple[int, str, str]:
@@ -181,7 +300,7 @@ def test_the_docs_table_is_this_corpus(tmp_path, shared, capsys, monkeypatch):
         folder.mkdir()
         with monkeypatch.context() as patch:
             _, _, stderr = _run(case, folder, shared, capsys, patch)
-        message = stderr.strip().splitlines()[0][len("error: "):]
+        message = stderr.strip().splitlines()[0][len("error: ") :]
         for prefix in (str(folder / "inputs"), str(folder / "out"), str(shared["data"].parent)):
             message = message.replace(prefix, "<tmp>")
         rows.append((case.command, case.what, message[:150] + ("..." if len(message) > 150 else "")))

@@ -7,7 +7,6 @@ import pytest
 from conftest import REPO_ROOT
 
 
-
 def run_gmpp(*args):
     return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True, text=True, cwd=REPO_ROOT, timeout=120)
 

@@ -60,7 +60,7 @@ def test_keypoint_labels_and_penetration_equal_brute_force():
     np.testing.assert_array_equal(labels.patch_index.numpy(), np.argsort(d, axis=-1, kind="stable")[..., :20])
     np.testing.assert_allclose(labels.distance.numpy(), d.min(-1), atol=1e-6)
     for b in range(2):
-        deepest, mean = penetration(hand[b:b + 1], points[b].astype(np.float64), normals[b].astype(np.float64), cKDTree(points[b].astype(np.float64)))
+        deepest, mean = penetration(hand[b : b + 1], points[b].astype(np.float64), normals[b].astype(np.float64), cKDTree(points[b].astype(np.float64)))
         offset = hand[b, :, None].astype(np.float64) - points[b][None].astype(np.float64)
         dist = np.linalg.norm(offset, axis=-1)
         nearest = dist.argmin(1)

@@ -93,7 +93,9 @@ def check_labels_against_brute_force(hand, objects, assets, tmp_path):
             rows = g["object_index"][...] == index
             points = file[f"objects/{name}/points"][...].astype(np.float64)
             normals = file[f"objects/{name}/normals"][...].astype(np.float64)
-            expected = brute_force(hand, q[rows], points, normals, h["points_local"][...].astype(np.float64), h["link_index"][...], config.patch, config.contact_threshold)
+            expected = brute_force(
+                hand, q[rows], points, normals, h["points_local"][...].astype(np.float64), h["link_index"][...], config.patch, config.contact_threshold
+            )
             keypoints, order, active, soft, deepest, mean = expected
             np.testing.assert_allclose(g["keypoints"][rows], keypoints, atol=2e-6)
             np.testing.assert_array_equal(g["contact_index"][rows], order)
@@ -265,6 +267,7 @@ def _bad_file(tmp_path, kind):
     elif kind == "unknown_object":
         records[0] = (records[0][0], "contactdb+nothing", "proc_pinch2")
     if kind == "pickle_payload":
+
         class Payload:
             def __reduce__(self):
                 return (exec, (f"open({str(tmp_path / 'pwned')!r}, 'w').write('x')",))

@@ -31,8 +31,10 @@ def test_five_finger_hand_finds_the_thumb_by_opposition_not_by_spread(tmp_path):
     links, hand, keypoints = roles(path)
     # the premise: the little finger's tip, not the thumb's, is farthest from the other tips at rest
     frames = dict(zip(hand.link_names, hand.link_transforms(hand.rest_q())[0]))
-    ends = {f: frames[f"{f}_1"][:3, :3] @ np.array([0, 0, 0.045 if f == "little" else 0.03]) + frames[f"{f}_1"][:3, 3]
-            for f in ("little", "ring", "thumb", "middle", "index")}
+    ends = {
+        f: frames[f"{f}_1"][:3, :3] @ np.array([0, 0, 0.045 if f == "little" else 0.03]) + frames[f"{f}_1"][:3, 3]
+        for f in ("little", "ring", "thumb", "middle", "index")
+    }
     spread = {f: np.linalg.norm(p - np.mean([q for g, q in ends.items() if g != f], axis=0)) for f, p in ends.items()}
     assert max(spread, key=spread.get) == "little"
     assert links == ["thumb_1", "index_1", "palm", "thumb_0", "index_0", "little_1"]

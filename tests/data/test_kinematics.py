@@ -108,13 +108,21 @@ def test_joint_order_is_pytorch_kinematics_dfs(assets):
     """The orders listed in the reference write-up (docs/decisions.md E1.3)."""
     ez = load_hand("ezgripper", assets)
     assert ez.joint_names == [
-        "left_ezgripper_knuckle_palm_L1_1", "left_ezgripper_knuckle_L1_L2_1",
-        "left_ezgripper_knuckle_palm_L1_2", "left_ezgripper_knuckle_L1_L2_2",
+        "left_ezgripper_knuckle_palm_L1_1",
+        "left_ezgripper_knuckle_L1_L2_1",
+        "left_ezgripper_knuckle_palm_L1_2",
+        "left_ezgripper_knuckle_L1_L2_2",
     ]
     barrett = load_hand("barrett", assets)
     assert barrett.joint_names == [
-        "bh_j32_joint", "bh_j33_joint", "bh_j11_joint", "bh_j12_joint", "bh_j13_joint",
-        "bh_j21_joint", "bh_j22_joint", "bh_j23_joint",
+        "bh_j32_joint",
+        "bh_j33_joint",
+        "bh_j11_joint",
+        "bh_j12_joint",
+        "bh_j13_joint",
+        "bh_j21_joint",
+        "bh_j22_joint",
+        "bh_j23_joint",
     ]
     shadow = load_hand("shadowhand", assets)
     assert shadow.joint_names[:6] == ["WRJ2", "WRJ1", "FFJ4", "FFJ3", "FFJ2", "FFJ1"]

@@ -35,16 +35,20 @@ def _link(name: str, size=None, xyz=(0, 0, 0), cylinder=None) -> str:
     shape = f'<box size="{size[0]} {size[1]} {size[2]}"/>' if size is not None else f'<cylinder radius="{cylinder[0]}" length="{cylinder[1]}"/>'
     origin = f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}" rpy="0 0 0"/>'
     body = f"{origin}<geometry>{shape}</geometry>"
-    return (f'<link name="{name}"><visual>{body}</visual><collision>{body}</collision><inertial><mass value="0.05"/>'
-            f'<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>')
+    return (
+        f'<link name="{name}"><visual>{body}</visual><collision>{body}</collision><inertial><mass value="0.05"/>'
+        f'<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>'
+    )
 
 
 def _joint(name, parent, child, xyz, limits=None, mimic=None, axis=(0, -1, 0), kind="revolute", rpy=(0, 0, 0)) -> str:
     limit = '<limit effort="5" velocity="2"/>' if limits is None else f'<limit lower="{limits[0]}" upper="{limits[1]}" effort="5" velocity="2"/>'
     tag = "" if mimic is None else f'<mimic joint="{mimic[0]}" multiplier="{mimic[1]}" offset="{mimic[2]}"/>'
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}" rpy="{rpy[0]} {rpy[1]} {rpy[2]}"/>'
-            f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit if kind != "fixed" else ""}{tag}</joint>')
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz[0]} {xyz[1]} {xyz[2]}" rpy="{rpy[0]} {rpy[1]} {rpy[2]}"/>'
+        f'<axis xyz="{axis[0]} {axis[1]} {axis[2]}"/>{limit if kind != "fixed" else ""}{tag}</joint>'
+    )
 
 
 def _robot(name: str, parts: list[str]) -> str:
@@ -55,8 +59,11 @@ def _robot(name: str, parts: list[str]) -> str:
 # (y = 0.028, clear of a 4 cm object), and a pad on the outer bar's tip that counter-rotates, staying parallel to
 # the palm: the tree part of a four-bar linkage. Increasing left_outer closes both jaws.
 FOLLOWERS = {  # name -> (multiplier, offset) on left_outer
-    "left_inner": (1.0, 0.0), "left_tip": (-1.0, 0.0),
-    "right_outer": (-1.0, 0.0), "right_inner": (-1.0, 0.0), "right_tip": (1.0, 0.0),
+    "left_inner": (1.0, 0.0),
+    "left_tip": (-1.0, 0.0),
+    "right_outer": (-1.0, 0.0),
+    "right_inner": (-1.0, 0.0),
+    "right_tip": (1.0, 0.0),
 }
 MIRROR = (("left_outer", "right_outer"), ("left_inner", "right_inner"), ("left_tip", "right_tip"))
 
@@ -65,8 +72,11 @@ def four_bar_gripper_urdf() -> str:
     bar, pad = (0.008, 0.01, 0.05), (0.006, 0.02, 0.03)
     parts = [_link("palm", (0.11, 0.03, 0.02), (0, 0, -0.01))]
     for side, sign in (("left", 1), ("right", -1)):
-        parts += [_link(f"{side}_outer_bar", bar, (0, 0, 0.025)), _link(f"{side}_inner_bar", bar, (0, 0, 0.025)),
-                  _link(f"{side}_pad", pad, (-sign * 0.006, 0, 0.015))]
+        parts += [
+            _link(f"{side}_outer_bar", bar, (0, 0, 0.025)),
+            _link(f"{side}_inner_bar", bar, (0, 0, 0.025)),
+            _link(f"{side}_pad", pad, (-sign * 0.006, 0, 0.015)),
+        ]
     parts += [
         _joint("left_outer", "palm", "left_outer_bar", (0.045, 0, 0), (0.0, 0.7)),
         _joint("left_inner", "palm", "left_inner_bar", (0.04, 0.028, 0), (0.0, 0.7), ("left_outer", 1, 0)),
@@ -82,11 +92,15 @@ def four_bar_gripper_urdf() -> str:
 def chain_urdf(flattened: bool = False) -> str:
     """j2 = 2 j1 + 0.1, j3 = -0.5 j2 + 0.2 (= -j1 + 0.15: the `flattened` form names j1 directly)."""
     j3 = ("j1", -1.0, 0.15) if flattened else ("j2", -0.5, 0.2)
-    parts = [_link("base", (0.04, 0.04, 0.02)), _link("l1", (0.01, 0.01, 0.04), (0, 0, 0.02)),
-             _link("l2", (0.01, 0.01, 0.04), (0, 0, 0.02)), _link("l3", (0.01, 0.01, 0.04), (0, 0, 0.02)),
-             _joint("j1", "base", "l1", (0, 0, 0.01), (-1.0, 1.0), axis=(1, 0, 0)),
-             _joint("j2", "l1", "l2", (0, 0, 0.04), (-1.0, 1.0), ("j1", 2.0, 0.1), axis=(0, 1, 0)),
-             _joint("j3", "l2", "l3", (0, 0, 0.04), (-0.3, 0.5), j3, axis=(1, 0, 0))]
+    parts = [
+        _link("base", (0.04, 0.04, 0.02)),
+        _link("l1", (0.01, 0.01, 0.04), (0, 0, 0.02)),
+        _link("l2", (0.01, 0.01, 0.04), (0, 0, 0.02)),
+        _link("l3", (0.01, 0.01, 0.04), (0, 0, 0.02)),
+        _joint("j1", "base", "l1", (0, 0, 0.01), (-1.0, 1.0), axis=(1, 0, 0)),
+        _joint("j2", "l1", "l2", (0, 0, 0.04), (-1.0, 1.0), ("j1", 2.0, 0.1), axis=(0, 1, 0)),
+        _joint("j3", "l2", "l3", (0, 0, 0.04), (-0.3, 0.5), j3, axis=(1, 0, 0)),
+    ]
     return _robot("chain", parts)
 
 
@@ -96,14 +110,16 @@ CONTINUOUS = ("f0_roll", "f1_roll", "f2_roll")
 def three_finger_urdf() -> str:
     """Three fingers at 120 deg: a continuous roll joint (about the finger's own axis) and a revolute flex each;
     a fixed camera mount."""
-    parts = [_link("palm", cylinder=(0.04, 0.02)), _link("camera", (0.01, 0.01, 0.01)),
-             _joint("camera_mount", "palm", "camera", (0, 0, -0.02), kind="fixed")]
+    parts = [_link("palm", cylinder=(0.04, 0.02)), _link("camera", (0.01, 0.01, 0.01)), _joint("camera_mount", "palm", "camera", (0, 0, -0.02), kind="fixed")]
     for i in range(3):
         angle = 2 * math.pi * i / 3
         x, y = 0.03 * math.cos(angle), 0.03 * math.sin(angle)
-        parts += [_link(f"f{i}_base", cylinder=(0.008, 0.02), xyz=(0, 0, 0.01)), _link(f"f{i}_distal", (0.012, 0.012, 0.04), (0, 0, 0.02)),
-                  _joint(f"f{i}_roll", "palm", f"f{i}_base", (x, y, 0.01), axis=(0, 0, 1), kind="continuous", rpy=(0, 0, angle)),
-                  _joint(f"f{i}_flex", f"f{i}_base", f"f{i}_distal", (0, 0, 0.02), (0.0, 1.2), axis=(0, 1, 0))]
+        parts += [
+            _link(f"f{i}_base", cylinder=(0.008, 0.02), xyz=(0, 0, 0.01)),
+            _link(f"f{i}_distal", (0.012, 0.012, 0.04), (0, 0, 0.02)),
+            _joint(f"f{i}_roll", "palm", f"f{i}_base", (x, y, 0.01), axis=(0, 0, 1), kind="continuous", rpy=(0, 0, angle)),
+            _joint(f"f{i}_flex", f"f{i}_base", f"f{i}_distal", (0, 0, 0.02), (0.0, 1.2), axis=(0, 1, 0)),
+        ]
     return _robot("tri_continuous", parts)
 
 
@@ -142,8 +158,7 @@ def _yourdfpy_frames(path, hand, q: np.ndarray) -> np.ndarray:
 def test_four_bar_gripper_is_one_independent_dof(four_bar):
     hand = load_hand(str(four_bar))
     assert hand.dof == 1 and hand.q_dim == 10 and hand.joint_names == ["left_outer"]
-    assert {m.name: (m.master, m.multiplier, m.offset) for m in hand.mimic_joints} == {
-        name: ("left_outer", *pair) for name, pair in FOLLOWERS.items()}
+    assert {m.name: (m.master, m.multiplier, m.offset) for m in hand.mimic_joints} == {name: ("left_outer", *pair) for name, pair in FOLLOWERS.items()}
     # own [0, 0.7]; right_inner = -x must stay in [-0.65, 0.05] -> x in [-0.05, 0.65]; the others allow [0, 0.7]
     np.testing.assert_allclose(hand.joint_limits, [[0.0, 0.65]])
     assert hand.joints[0].limits_source == "urdf+mimic"
@@ -202,11 +217,14 @@ def test_mimic_chain_resolves_to_the_root_master(tmp_path):
     assert reached["j2"] == pytest.approx((-0.6, 1.0)) and reached["j3"] == pytest.approx((-0.3, 0.5))
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda t: t.replace('<mimic joint="j1" multiplier="2.0"', '<mimic joint="j3" multiplier="2.0"'), "cycle: j2 -> j3 -> j2"),
-    (lambda t: t.replace('<limit lower="-0.3" upper="0.5"', '<limit lower="0.9" upper="1.0"'), "no value keeps its mimic joints"),
-    (lambda t: t.replace('multiplier="2.0"', 'multiplier="nan"'), "not finite"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda t: t.replace('<mimic joint="j1" multiplier="2.0"', '<mimic joint="j3" multiplier="2.0"'), "cycle: j2 -> j3 -> j2"),
+        (lambda t: t.replace('<limit lower="-0.3" upper="0.5"', '<limit lower="0.9" upper="1.0"'), "no value keeps its mimic joints"),
+        (lambda t: t.replace('multiplier="2.0"', 'multiplier="nan"'), "not finite"),
+    ],
+)
 def test_bad_mimic_is_a_one_line_error(tmp_path, edit, message):
     path = tmp_path / "bad.urdf"
     path.write_text(edit(chain_urdf()))
@@ -280,7 +298,9 @@ def test_gendexgrasp_step_on_a_coupled_hand_equals_torch_adam(four_bar):
     posed = (per_point[:, :3, :3] @ torch.as_tensor(local_points)[..., None]).squeeze(-1) + per_point[:, :3, 3]
     normals = (per_point[:, :3, :3] @ torch.as_tensor(local_normals)[..., None]).squeeze(-1)
     if controller.normal_mode == "gdg_bug":
-        in_hand = kinematics.link_transforms(torch.cat([torch.zeros(3, dtype=torch.float64), torch.tensor([1.0, 0, 0, 0, 1, 0], dtype=torch.float64), angles])[None])[0][torch.as_tensor(link_of)]
+        in_hand = kinematics.link_transforms(
+            torch.cat([torch.zeros(3, dtype=torch.float64), torch.tensor([1.0, 0, 0, 0, 1, 0], dtype=torch.float64), angles])[None]
+        )[0][torch.as_tensor(link_of)]
         normals = (world[0, :3, :3] @ ((in_hand[:, :3, :3] @ torch.as_tensor(local_normals)[..., None]).squeeze(-1) + in_hand[:, :3, 3])[..., None]).squeeze(-1)
     with torch.no_grad():
         mask = (torch.cdist(posed, torch.as_tensor(object_points)).min(dim=1).values < controller.contact_threshold).double()[:, None]
@@ -310,8 +330,9 @@ def _scene_follower_error(scene, hand) -> tuple[float, float]:
     """(largest |follower - (multiplier x master + offset)| over the mimic joints, the master's value)."""
     index = scene.joint_index
     master = p.getJointState(scene.hand_body, index["left_outer"], physicsClientId=scene.client)[0]
-    error = max(abs(p.getJointState(scene.hand_body, index[m.name], physicsClientId=scene.client)[0] - (m.multiplier * master + m.offset))
-                for m in hand.mimic_joints)
+    error = max(
+        abs(p.getJointState(scene.hand_body, index[m.name], physicsClientId=scene.client)[0] - (m.multiplier * master + m.offset)) for m in hand.mimic_joints
+    )
     return error, master
 
 
@@ -358,11 +379,13 @@ def test_simulated_closing_keeps_every_mimic_joint_on_its_master(four_bar, proto
     box = load_object("primitive+box_small")
     grasp = np.concatenate([[0, 0, -0.065], [1, 0, 0, 0, 1, 0], [0.3]])  # pads 2 mm off the faces
     with BulletScene() as scene:
-        record = simulate_grasp(scene, protocol, grasp, hand, files, box, build_object_urdf(box, protocol.object),
-                                rng=np.random.default_rng(0))
+        record = simulate_grasp(scene, protocol, grasp, hand, files, box, build_object_urdf(box, protocol.object), rng=np.random.default_rng(0))
         error, master = _scene_follower_error(scene, hand)
-        touching = {name for name in ("left_pad", "right_pad")
-                    if p.getContactPoints(scene.hand_body, scene.object_body, scene.link_index[name], physicsClientId=scene.client)}
+        touching = {
+            name
+            for name in ("left_pad", "right_pad")
+            if p.getContactPoints(scene.hand_body, scene.object_body, scene.link_index[name], physicsClientId=scene.client)
+        }
     assert record["controller"]["target"] != record["controller"]["start"]
     assert touching == {"left_pad", "right_pad"}, touching
     assert error < 0.05, (error, master)
@@ -377,8 +400,9 @@ def test_synthesis_of_the_four_bar_gripper_gives_q_of_width_10(four_bar, tmp_pat
     from gmpp_data.synthesis import SynthesisConfig
     from gmpp_data.synthesis.pipeline import synthesize
 
-    summary = synthesize(str(four_bar), ["primitive+box_small"], 2, tmp_path / "out",
-                         config=SynthesisConfig(restarts=8, iterations=150), protocol=None, max_batches=2)
+    summary = synthesize(
+        str(four_bar), ["primitive+box_small"], 2, tmp_path / "out", config=SynthesisConfig(restarts=8, iterations=150), protocol=None, max_batches=2
+    )
     grasps = read_multidex(tmp_path / "out" / "four_bar" / "four_bar.pt", q_dims={"four_bar": 10})
     q = np.stack(grasps.q)
     assert summary["kept"] == len(q) >= 1 and q.shape[1] == 10
@@ -440,13 +464,16 @@ def _as_file(folder, text):
     return str(path)
 
 
-@pytest.mark.parametrize("limits, message", [
-    ({"f9_roll": [-1, 1]}, "joint_limits names unknown joint 'f9_roll'"),
-    ({"camera_mount": [-1, 1]}, "joint_limits names fixed joint 'camera_mount'"),
-    ({"f0_roll": [1.0, -1.0]}, "joint_limits 'f0_roll' is inverted"),
-    ({"f0_roll": [0.0]}, "must be two finite numbers"),
-    ({"f0_roll": [0.0, ".inf"]}, "must be two finite numbers"),
-])
+@pytest.mark.parametrize(
+    "limits, message",
+    [
+        ({"f9_roll": [-1, 1]}, "joint_limits names unknown joint 'f9_roll'"),
+        ({"camera_mount": [-1, 1]}, "joint_limits names fixed joint 'camera_mount'"),
+        ({"f0_roll": [1.0, -1.0]}, "joint_limits 'f0_roll' is inverted"),
+        ({"f0_roll": [0.0]}, "must be two finite numbers"),
+        ({"f0_roll": [0.0, ".inf"]}, "must be two finite numbers"),
+    ],
+)
 def test_bad_joint_limits_are_one_line_config_errors(three_finger, tmp_path, limits, message):
     config = tmp_path / "bad.yaml"
     config.write_text(yaml.safe_dump({"name": "tri_continuous", "joint_limits": limits}).replace("'.inf'", ".inf"))

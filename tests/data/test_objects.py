@@ -168,8 +168,7 @@ def test_point_cloud_is_evenly_spread():
 @pytest.mark.assets
 def test_named_real_objects_load_in_the_mesh_frame(assets):
     manifest = json.loads((assets / "MANIFEST.sha256.json").read_text())
-    for name, relative in (("contactdb+apple", "object/contactdb/apple/apple.stl"),
-                           ("ycb+baseball", "object/ycb/baseball/baseball.stl")):
+    for name, relative in (("contactdb+apple", "object/contactdb/apple/apple.stl"), ("ycb+baseball", "object/ycb/baseball/baseball.stl")):
         asset = load_object(name, assets)
         assert asset.name == name and asset.source == assets / relative
         assert asset.sha256 == manifest[relative]

@@ -37,8 +37,27 @@ def my_hand(tmp_path_factory):
 @pytest.fixture(scope="module")
 def synthesized(my_hand, assets, tmp_path_factory):
     out = tmp_path_factory.mktemp("synth")
-    gmpp("synthesize", "--hand", my_hand, "--assets", assets, "--objects", OBJECT, "--per-object", 3, "--restarts", 16,
-         "--iterations", 200, "--max-batches", 6, "--protocol", "gendexgrasp", "--out", out)
+    gmpp(
+        "synthesize",
+        "--hand",
+        my_hand,
+        "--assets",
+        assets,
+        "--objects",
+        OBJECT,
+        "--per-object",
+        3,
+        "--restarts",
+        16,
+        "--iterations",
+        200,
+        "--max-batches",
+        6,
+        "--protocol",
+        "gendexgrasp",
+        "--out",
+        out,
+    )
     return out / "my_gripper" / "my_gripper.pt"
 
 
@@ -66,12 +85,28 @@ def test_the_whole_loop_finds_the_hand_from_the_files(synthesized, my_hand, asse
     resim = json.loads((tmp_path / "resim.json").read_text())
     assert resim["counts"]["per_hand"]["my_gripper"]["grasps"] == len(read_multidex(synthesized))
     # preprocess: the dataset stores the hand and where it came from
-    gmpp("preprocess", "--multidex", synthesized, "--assets", assets, "--out", tmp_path / "mine.h5", "--object-points", 512,
-         "--gripper-points", 256)
+    gmpp("preprocess", "--multidex", synthesized, "--assets", assets, "--out", tmp_path / "mine.h5", "--object-points", 512, "--gripper-points", 256)
     gmpp("validate", tmp_path / "mine.h5")
     # generate with a zoo model for the hand given by path, then simulate the generated grasps
-    gmpp("generate", "--model", "zoo:gmpp_demo_holdout_proc_pinch2", "--hand", my_hand, "--objects", OBJECT, "--assets", assets,
-         "--ranks", "0", "--ik-iterations", 30, "--ik-starts", 1, "--out", tmp_path / "gen.pt")
+    gmpp(
+        "generate",
+        "--model",
+        "zoo:gmpp_demo_holdout_proc_pinch2",
+        "--hand",
+        my_hand,
+        "--objects",
+        OBJECT,
+        "--assets",
+        assets,
+        "--ranks",
+        "0",
+        "--ik-iterations",
+        30,
+        "--ik-starts",
+        1,
+        "--out",
+        tmp_path / "gen.pt",
+    )
     generated = read_multidex(tmp_path / "gen.pt")
     assert set(generated.hand_names) == {"my_gripper"} and generated.hand_references()["my_gripper"] == str(my_hand.resolve())
     gmpp("simulate", tmp_path / "gen.pt", "--assets", assets, "--protocol", "gendexgrasp", "--out", tmp_path / "gen.json")

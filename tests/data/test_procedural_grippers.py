@@ -77,8 +77,7 @@ class Body:
 
     def tips(self, spec: GripperSpec) -> np.ndarray:
         """(F, 3) fingertips: the far end of each finger's last link."""
-        return np.array([self.point(f"finger{i}_link{len(ls) - 1}", (0, 0, ls[-1]))
-                         for i, ls in enumerate(spec.phalanx_lengths)])
+        return np.array([self.point(f"finger{i}_link{len(ls) - 1}", (0, 0, ls[-1])) for i, ls in enumerate(spec.phalanx_lengths)])
 
     def remove(self) -> None:
         p.removeBody(self.id, physicsClientId=self.client)
@@ -86,13 +85,11 @@ class Body:
 
 def _flex_pose(spec: GripperSpec, fraction: float) -> dict[str, float]:
     """Every flexion joint at `fraction` of its range, abduction joints at 0."""
-    return {f"finger{i}_flex{j}": lo + fraction * (hi - lo)
-            for i, (lo, hi) in enumerate(spec.flex_limits) for j in range(spec.phalanges[i])}
+    return {f"finger{i}_flex{j}": lo + fraction * (hi - lo) for i, (lo, hi) in enumerate(spec.flex_limits) for j in range(spec.phalanges[i])}
 
 
 def _mesh_files(robot: yourdfpy.URDF) -> list[str]:
-    return [g.geometry.mesh.filename for link in robot.robot.links for g in (*link.visuals, *link.collisions)
-            if g.geometry.mesh is not None]
+    return [g.geometry.mesh.filename for link in robot.robot.links for g in (*link.visuals, *link.collisions) if g.geometry.mesh is not None]
 
 
 # ----------------------------------------------------------------------------------------------- parsing
@@ -226,8 +223,7 @@ def test_flexion_closes_toward_the_opposing_row(case, written, bullet):
             pose = {} if fraction is None else _flex_pose(spec, fraction)
             body.set(pose)
             before = body.tips(spec)
-            joints = {i: [body.point(f"finger{i}_link{j}", (0, 0, 0)) for j in range(n)]
-                      for i, n in enumerate(spec.phalanges)}
+            joints = {i: [body.point(f"finger{i}_link{j}", (0, 0, 0)) for j in range(n)] for i, n in enumerate(spec.phalanges)}
             for i, n in enumerate(spec.phalanges):
                 closing = np.array(spec.closing_direction(i))
                 for j in range(n):
@@ -237,8 +233,7 @@ def test_flexion_closes_toward_the_opposing_row(case, written, bullet):
                     assert step @ closing > 1e-5, name
                     # exactly a rotation by +delta turning "up" toward "closing" about the joint
                     c, z = (before[i] - joint) @ closing, (before[i] - joint) @ up
-                    expected = ((c * (math.cos(delta) - 1) + z * math.sin(delta)) * closing
-                                + (z * (math.cos(delta) - 1) - c * math.sin(delta)) * up)
+                    expected = (c * (math.cos(delta) - 1) + z * math.sin(delta)) * closing + (z * (math.cos(delta) - 1) - c * math.sin(delta)) * up
                     np.testing.assert_allclose(step, expected, atol=1e-7, err_msg=name)  # pybullet: float32
 
         # With every flexion joint at 40 % of its range, every fingertip is closer to the grasp centre.
@@ -400,8 +395,9 @@ def test_position_control_reaches_mid_range(case, written, bullet):
         targets = {name: (info[8] + info[9]) / 2 for name, info in body.joints.items()}
         assert min(t - info[8] for t, info in zip(targets.values(), body.joints.values())) > 0.1  # a real move
         for name, info in body.joints.items():
-            p.setJointMotorControl2(body.id, info[0], p.POSITION_CONTROL, targetPosition=targets[name],
-                                    force=info[10], maxVelocity=info[11], physicsClientId=bullet)
+            p.setJointMotorControl2(
+                body.id, info[0], p.POSITION_CONTROL, targetPosition=targets[name], force=info[10], maxVelocity=info[11], physicsClientId=bullet
+            )
         for _ in range(240):
             p.stepSimulation(physicsClientId=bullet)
         states = p.getJointStates(body.id, [info[0] for info in body.joints.values()], physicsClientId=bullet)
@@ -427,8 +423,7 @@ def _good() -> GripperSpec:
         (lambda: sample_gripper_spec(0, phalanges=(2,)), "phalanges"),
         (lambda: sample_gripper_spec(0, phalanges=(3, 5, 3)), "phalanges[1]"),
         (lambda: sample_gripper_spec(0, phalanges=(2, 2), thumb=True), "thumb"),
-        (lambda: dataclasses.replace(_good(), phalanx_lengths=((0.0, 0.025, 0.021), *_good().phalanx_lengths[1:])),
-         "phalanx_lengths[0][0]"),
+        (lambda: dataclasses.replace(_good(), phalanx_lengths=((0.0, 0.025, 0.021), *_good().phalanx_lengths[1:])), "phalanx_lengths[0][0]"),
         (lambda: dataclasses.replace(_good(), phalanx_radii=((0.02,) * 3,) * 3), "phalanx_radii[0][0]"),
         (lambda: dataclasses.replace(_good(), flex_limits=((0.5, 0.5),) * 3), "flex_limits[0]"),
         (lambda: dataclasses.replace(_good(), flex_limits=((0.9, 0.1),) * 3), "flex_limits[0]"),

@@ -144,7 +144,15 @@ def test_interrupted_run_resumes_per_object(synthesised, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=stop_after_first)
     assert not (tmp_path / "proc_pinch2" / "proc_pinch2.pt").exists()
-    synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=lambda r, c: seen.append((r.object, c)))
+    synthesize(
+        "proc_pinch2",
+        ["primitive+box_small", "primitive+small_ball"],
+        4,
+        tmp_path,
+        config=FAST,
+        protocol="gendexgrasp",
+        on_object=lambda r, c: seen.append((r.object, c)),
+    )
     assert seen[1:] == [("primitive+box_small", True), ("primitive+small_ball", False)]
     assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
 
@@ -159,7 +167,15 @@ def test_a_damaged_part_is_redone(synthesised, tmp_path):
     part = tmp_path / "proc_pinch2" / "parts" / "primitive+small_ball.npz"
     part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])
     seen = []
-    synthesize("proc_pinch2", ["primitive+box_small", "primitive+small_ball"], 4, tmp_path, config=FAST, protocol="gendexgrasp", on_object=lambda r, c: seen.append((r.object, c)))
+    synthesize(
+        "proc_pinch2",
+        ["primitive+box_small", "primitive+small_ball"],
+        4,
+        tmp_path,
+        config=FAST,
+        protocol="gendexgrasp",
+        on_object=lambda r, c: seen.append((r.object, c)),
+    )
     assert seen == [("primitive+box_small", True), ("primitive+small_ball", False)]
     assert (tmp_path / "proc_pinch2" / "proc_pinch2.pt").read_bytes() == (out / "proc_pinch2" / "proc_pinch2.pt").read_bytes()
 

@@ -156,7 +156,10 @@ def test_cli_check_bad_urdf_exits_2_with_one_line(text, message, tmp_path):
 
 def test_cli_too_many_links_and_unknown_hand(tmp_path, assets):
     links = "".join(f'<link name="l{i}"><visual><geometry><box size="0.01 0.01 0.01"/></geometry></visual></link>' for i in range(40))
-    joints = "".join(f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/><origin xyz="0 0 0.01"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>' for i in range(39))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/><origin xyz="0 0 0.01"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint>'
+        for i in range(39)
+    )
     path = tmp_path / "long.urdf"
     path.write_text(f'<robot name="long">{links}{joints}</robot>')
     for args in (["assets", "check", str(path)], ["assets", "show", "no_such_hand", "--assets", str(assets)]):

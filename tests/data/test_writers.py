@@ -77,13 +77,73 @@ def _commands(out_file: Path, out_folder: Path, data: Path, grasps: Path) -> dic
     return {
         "preprocess": (["preprocess", "--multidex", PINCH, "--out", out_file.with_suffix(".h5"), *SMALL], out_file.with_suffix(".h5")),
         "simulate": (["simulate", grasps, *SHORT_SIM, "--out", out_file.with_suffix(".json")], out_file.with_suffix(".json")),
-        "generate": (["generate", "--model", "random", "--data", data, "--hand", "proc_pinch2", "--objects", "primitive+ball",
-                      "--ranks", "0", "--ik-iterations", "2", "--ik-starts", "1", "--out", out_file.with_suffix(".pt")], out_file.with_suffix(".pt")),
+        "generate": (
+            [
+                "generate",
+                "--model",
+                "random",
+                "--data",
+                data,
+                "--hand",
+                "proc_pinch2",
+                "--objects",
+                "primitive+ball",
+                "--ranks",
+                "0",
+                "--ik-iterations",
+                "2",
+                "--ik-starts",
+                "1",
+                "--out",
+                out_file.with_suffix(".pt"),
+            ],
+            out_file.with_suffix(".pt"),
+        ),
         "view": (["view", data, "--headless", "--save", out_file.with_suffix(".rrd")], out_file.with_suffix(".rrd")),
-        "synthesize": (["synthesize", "--hand", "proc_pinch2", "--objects", "primitive+ball", "--per-object", "1", "--restarts", "2",
-                        "--iterations", "2", "--max-batches", "1", "--protocol", "none", "--out", out_folder], out_folder / "proc_pinch2"),
-        "eval": (["eval", "--baseline", "random", "--hand", "proc_pinch2", "--objects", "primitive+ball", "--data", data, "--ranks", "0",
-                  "--ik-iterations", "2", "--ik-starts", "1", "--out", out_folder], out_folder),
+        "synthesize": (
+            [
+                "synthesize",
+                "--hand",
+                "proc_pinch2",
+                "--objects",
+                "primitive+ball",
+                "--per-object",
+                "1",
+                "--restarts",
+                "2",
+                "--iterations",
+                "2",
+                "--max-batches",
+                "1",
+                "--protocol",
+                "none",
+                "--out",
+                out_folder,
+            ],
+            out_folder / "proc_pinch2",
+        ),
+        "eval": (
+            [
+                "eval",
+                "--baseline",
+                "random",
+                "--hand",
+                "proc_pinch2",
+                "--objects",
+                "primitive+ball",
+                "--data",
+                data,
+                "--ranks",
+                "0",
+                "--ik-iterations",
+                "2",
+                "--ik-starts",
+                "1",
+                "--out",
+                out_folder,
+            ],
+            out_folder,
+        ),
         "train": (["train", "--data", data, "--model", "geomatch_small", "--epochs", "1", "--out", out_folder], out_folder),
         "rebuild": (["rebuild", "embedded", "--hands", "proc_pinch2", "--out", out_folder], out_folder),
         "experiment": (["experiment", "run", "ablation_encoders", "--data", data, "--out", out_folder], out_folder),
@@ -142,8 +202,22 @@ def test_two_preprocess_runs_on_one_output(tmp_path):
     """Started together: one writes the dataset, the other exits 2 with one line (locked, or the output exists
     if the first one finished before the second got going), and the dataset is whole."""
     out = tmp_path / "race.h5"
-    command = [sys.executable, "-m", "cli.main", "preprocess", "--multidex", str(PINCH), "--out", str(out),
-               "--objects", "primitive+ball,primitive+puck,primitive+cone,primitive+ring", "--object-points", "512", "--gripper-points", "256"]
+    command = [
+        sys.executable,
+        "-m",
+        "cli.main",
+        "preprocess",
+        "--multidex",
+        str(PINCH),
+        "--out",
+        str(out),
+        "--objects",
+        "primitive+ball,primitive+puck,primitive+cone,primitive+ring",
+        "--object-points",
+        "512",
+        "--gripper-points",
+        "256",
+    ]
     processes = [subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     outcomes = [(p.wait(timeout=600), *p.communicate()) for p in processes]
     codes = sorted(code for code, _, _ in outcomes)
@@ -287,9 +361,11 @@ def test_workers_end_when_their_parent_is_killed(pool, tmp_path):
     assert not alive, f"workers {alive} outlived their parent"
 
 
-RIGID_LINK = ('<link name="{name}"><visual><geometry><box size="0.04 0.04 0.02"/></geometry></visual>'
-              '<collision><geometry><box size="0.04 0.04 0.02"/></geometry></collision><inertial><mass value="0.1"/>'
-              '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+RIGID_LINK = (
+    '<link name="{name}"><visual><geometry><box size="0.04 0.04 0.02"/></geometry></visual>'
+    '<collision><geometry><box size="0.04 0.04 0.02"/></geometry></collision><inertial><mass value="0.1"/>'
+    '<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+)
 
 
 @pytest.mark.parametrize("links", [1, 2])

@@ -58,8 +58,9 @@ def small_data(tmp_path_factory):
 def trained(small_data, tmp_path_factory):
     """A one-epoch GeoMatch++ (small, scratch) with proc_tri3 held out: real checkpoint metadata (split, objects)."""
     out = tmp_path_factory.mktemp("run") / "run"
-    train(TrainConfig(data=str(small_data), out=str(out), model="geomatchpp_scratch_small", holdout_hand="proc_tri3", epochs=1,
-                      batch_size=4, tensorboard=False))
+    train(
+        TrainConfig(data=str(small_data), out=str(out), model="geomatchpp_scratch_small", holdout_hand="proc_tri3", epochs=1, batch_size=4, tensorboard=False)
+    )
     return out / "model"
 
 
@@ -174,7 +175,7 @@ def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, t
     for i, name in enumerate(generated.objects):
         obj = inputs.object(name)
         targets = obj["points"][generated.contact_index[i]] + 0.005 * obj["normals"][generated.contact_index[i]]
-        distance = np.linalg.norm(hand.keypoint_positions(generated.q[i:i + 1])[0] - targets, axis=-1)
+        distance = np.linalg.norm(hand.keypoint_positions(generated.q[i : i + 1])[0] - targets, axis=-1)
         assert math.sqrt(np.mean(distance**2)) == pytest.approx(generated.rms[i], abs=1e-5)
     again = generate_grasps(model, "proc_tri3", ["primitive+can", "primitive+ball"], inputs, config)
     np.testing.assert_array_equal(generated.q, again.q)  # deterministic for a seed
@@ -204,8 +205,9 @@ def test_candidates_keep_the_lowest_residual_plus_penetration_of_each_group(trai
         assert len(generated) == 2 and generated.summary()["ik_solves_per_grasp"] == 3
         # solve every candidate independently and score it: weighted RMS (the IK's weights) + penetration
         weights = np.where(contacts.active, 1.0, config.inactive_weight)
-        result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights,
-                          sdf=object_sdf(load_object("primitive+can")))
+        result = solve_ik(
+            hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights, sdf=object_sdf(load_object("primitive+can"))
+        )
         errors = np.linalg.norm(hand.keypoint_positions(result.q) - (obj["points"] + 0.005 * obj["normals"])[contacts.index], axis=-1)
         score = np.sqrt((weights * errors**2).sum(1) / weights.sum(1)) + result.penetration
         best = [int(np.argmin(score[:3])), 3 + int(np.argmin(score[3:]))]
@@ -302,29 +304,92 @@ def test_methods_of_one_label_merge_into_one_row():
 def test_cli_generate_and_eval(trained, small_data, tmp_path):
     runner = CliRunner()
     out = tmp_path / "g.pt"
-    result = runner.invoke(app, ["generate", "--model", str(trained.parent), "--data", str(small_data), "--hand", "proc_pinch2",
-                                 "--objects", "primitive+cone", "--ranks", "0,4", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(out)])
+    result = runner.invoke(
+        app,
+        [
+            "generate",
+            "--model",
+            str(trained.parent),
+            "--data",
+            str(small_data),
+            "--hand",
+            "proc_pinch2",
+            "--objects",
+            "primitive+cone",
+            "--ranks",
+            "0,4",
+            "--ik-iterations",
+            "10",
+            "--ik-starts",
+            "1",
+            "--out",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert len(read_multidex(out)) == 2 and "IK residual" in result.output
-    result = runner.invoke(app, ["eval", "--model", str(trained), "--baseline", "random", "--data", str(small_data), "--objects", "primitive+cone",
-                                 "--ranks", "0", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(tmp_path / "ev")])
+    result = runner.invoke(
+        app,
+        [
+            "eval",
+            "--model",
+            str(trained),
+            "--baseline",
+            "random",
+            "--data",
+            str(small_data),
+            "--objects",
+            "primitive+cone",
+            "--ranks",
+            "0",
+            "--ik-iterations",
+            "10",
+            "--ik-starts",
+            "1",
+            "--out",
+            str(tmp_path / "ev"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert (tmp_path / "ev" / "table.md").is_file() and "| random |" in result.output
-    result = runner.invoke(app, ["eval", "--baseline", "dataset", "--hand", "proc_pinch2", "--data", str(small_data), "--objects", "primitive+cone",
-                                 "--ranks", "0", "--ik-iterations", "10", "--ik-starts", "1", "--out", str(tmp_path / "ev2")])
+    result = runner.invoke(
+        app,
+        [
+            "eval",
+            "--baseline",
+            "dataset",
+            "--hand",
+            "proc_pinch2",
+            "--data",
+            str(small_data),
+            "--objects",
+            "primitive+cone",
+            "--ranks",
+            "0",
+            "--ik-iterations",
+            "10",
+            "--ik-starts",
+            "1",
+            "--out",
+            str(tmp_path / "ev2"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "| dataset |" in result.output
 
 
-@pytest.mark.parametrize("args,message", [
-    (["generate", "--model", "nowhere", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.pt"], "no config.json"),
-    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.txt"], "must be a .pt"),
-    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ranks", "a,b", "--out", "x.pt"], "comma-separated"),
-    (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ik", "fast", "--out", "x.pt"], "unknown IK preset"),
-    (["eval", "--data", "DATA", "--out", "ev"], "at least one --model or --baseline"),
-    (["eval", "--baseline", "best", "--data", "DATA", "--out", "ev"], "unknown baseline"),
-    (["experiment", "run", "nothing", "--data", "DATA", "--out", "ev"], "unknown experiment"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["generate", "--model", "nowhere", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.pt"], "no config.json"),
+        (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--out", "x.txt"], "must be a .pt"),
+        (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ranks", "a,b", "--out", "x.pt"], "comma-separated"),
+        (["generate", "--model", "random", "--hand", "proc_tri3", "--objects", "primitive+can", "--ik", "fast", "--out", "x.pt"], "unknown IK preset"),
+        (["eval", "--data", "DATA", "--out", "ev"], "at least one --model or --baseline"),
+        (["eval", "--baseline", "best", "--data", "DATA", "--out", "ev"], "unknown baseline"),
+        (["experiment", "run", "nothing", "--data", "DATA", "--out", "ev"], "unknown experiment"),
+    ],
+)
 def test_cli_bad_input_is_one_line_exit_2(args, message, small_data, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     args = [str(small_data) if a == "DATA" else a for a in args]
@@ -356,7 +421,9 @@ def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
     (tmp_path / "demo2.yaml").write_text(text)
     plan = training_plan(load_recipe(str(tmp_path / "demo2.yaml")), small_data, tmp_path, "small", epochs=3)
     assert [(p["split"], p["config"].model, p["config"].epochs) for p in plan] == [
-        ("holdout_proc_pinch2", "geomatchpp_scratch_small", 3), ("holdout_proc_tri3", "geomatchpp_scratch_small", 3)]
+        ("holdout_proc_pinch2", "geomatchpp_scratch_small", 3),
+        ("holdout_proc_tri3", "geomatchpp_scratch_small", 3),
+    ]
     recipe = load_recipe("out_of_domain")
     with pytest.raises(GmppError, match="needs hand ezgripper"):
         training_plan(recipe, small_data, tmp_path, "small")

@@ -35,7 +35,11 @@ def test_gmpp_preset_reaches_targets_from_known_poses(name, assets):
     r6 = result.q[:, 3:9]
     np.testing.assert_allclose(np.linalg.norm(r6[:, :3], axis=1), 1, atol=1e-9)
     np.testing.assert_allclose((r6[:, :3] * r6[:, 3:]).sum(1), 0, atol=1e-9)
-    np.testing.assert_allclose(matrix_from_rot6d(torch.as_tensor(r6))[:, :, :2].reshape(-1, 6), np.concatenate([r6[:, :3], r6[:, 3:]], 1).reshape(-1, 2, 3).transpose(0, 2, 1).reshape(-1, 6), atol=1e-9)
+    np.testing.assert_allclose(
+        matrix_from_rot6d(torch.as_tensor(r6))[:, :, :2].reshape(-1, 6),
+        np.concatenate([r6[:, :3], r6[:, 3:]], 1).reshape(-1, 2, 3).transpose(0, 2, 1).reshape(-1, 6),
+        atol=1e-9,
+    )
     assert np.all(result.q[:, 9:] >= hand.joint_limits[:, 0] - 1e-12) and np.all(result.q[:, 9:] <= hand.joint_limits[:, 1] + 1e-12)
 
 
@@ -92,14 +96,20 @@ def test_analytic_jacobian_equals_finite_differences(name):
     cloud = rest_pose_cloud(hand, count=64)
     frames = np.linalg.inv(hand.link_transforms(cloud.rest_q)[0][cloud.link_index])
     local = np.einsum("pij,pj->pi", frames[:, :3, :3], cloud.points.astype(np.float64)) + frames[:, :3, 3]
-    problem = _Problem(hand, targets, torch.rand(3, len(hand.keypoints), dtype=torch.float64) + 0.5,
-                       object_sdf(load_object("primitive+ball")), (torch.as_tensor(cloud.link_index.astype(np.int64)), torch.as_tensor(local)), 2.0)
+    problem = _Problem(
+        hand,
+        targets,
+        torch.rand(3, len(hand.keypoints), dtype=torch.float64) + 0.5,
+        object_sdf(load_object("primitive+ball")),
+        (torch.as_tensor(cloud.link_index.astype(np.int64)), torch.as_tensor(local)),
+        2.0,
+    )
     residual, jacobian = problem.residuals(x, base, jacobian=True)
     step = 1e-6
-    numeric = torch.stack([
-        (problem.residuals(x + step * e, base) - problem.residuals(x - step * e, base)) / (2 * step)
-        for e in torch.eye(x.shape[-1], dtype=torch.float64)
-    ], dim=-1)
+    numeric = torch.stack(
+        [(problem.residuals(x + step * e, base) - problem.residuals(x - step * e, base)) / (2 * step) for e in torch.eye(x.shape[-1], dtype=torch.float64)],
+        dim=-1,
+    )
     keypoint_rows = 3 * len(hand.keypoints)
     np.testing.assert_allclose(jacobian[..., :keypoint_rows, :], numeric[..., :keypoint_rows, :], atol=1e-6)
     inside = residual[..., keypoint_rows:] > 1e-4  # away from the relu kink

@@ -224,8 +224,9 @@ def test_parameter_counts_match_the_reference_layout():
 
 
 # ------------------------------------------------------------------------------ masks, padding and batches
-@pytest.mark.parametrize("name,overrides", [("geomatchpp_small", {}), ("geomatchpp_small", {"mask_padding": False}),
-                                            ("geomatchpp_joints_small", {}), ("geomatch_small", {})])
+@pytest.mark.parametrize(
+    "name,overrides", [("geomatchpp_small", {}), ("geomatchpp_small", {"mask_padding": False}), ("geomatchpp_joints_small", {}), ("geomatch_small", {})]
+)
 def test_padding_never_influences_outputs(name, overrides):
     model = build(name, **overrides).eval()
     batch = batch_for(model, node_counts=[5, 13, 10])
@@ -249,7 +250,7 @@ def test_each_sample_is_independent_of_its_batch(name):
     with torch.no_grad():
         together = model(batch)
         for b in range(3):
-            alone = model({k: v[b:b + 1] for k, v in batch.items()})
+            alone = model({k: v[b : b + 1] for k, v in batch.items()})
             for key in ("contact_logits", "ar_logits"):
                 torch.testing.assert_close(alone[key][0], together[key][b], atol=1e-5, rtol=1e-5)
 
@@ -258,7 +259,11 @@ def test_masking_makes_outputs_independent_of_the_padded_size():
     model = build("geomatchpp_small").eval()
     batch = batch_for(model, batch_size=2, node_counts=[5, 13])
     trimmed = dict(batch)
-    trimmed["node_features"], trimmed["adjacency"], trimmed["node_mask"] = batch["node_features"][:, :16], batch["adjacency"][:, :16, :16], batch["node_mask"][:, :16]
+    trimmed["node_features"], trimmed["adjacency"], trimmed["node_mask"] = (
+        batch["node_features"][:, :16],
+        batch["adjacency"][:, :16, :16],
+        batch["node_mask"][:, :16],
+    )
     shorter = create_model("geomatchpp_small", max_nodes=16)
     shorter.load_state_dict(model.state_dict())
     with torch.no_grad():
@@ -326,8 +331,9 @@ def test_input_scale_multiplies_the_geometry():
     unit, scaled = create_model("geomatch_small"), create_model("geomatch_small", input_scale=10.0)
     scaled.load_state_dict(unit.state_dict())
     batch = batch_for(unit)
-    bigger = dict(batch, object_points=batch["object_points"] * 10, gripper_points=batch["gripper_points"] * 10,
-                  top_contact_points=batch["top_contact_points"] * 10)
+    bigger = dict(
+        batch, object_points=batch["object_points"] * 10, gripper_points=batch["gripper_points"] * 10, top_contact_points=batch["top_contact_points"] * 10
+    )
     with torch.no_grad():
         torch.testing.assert_close(scaled(batch)["ar_logits"], unit(bigger)["ar_logits"])
 
@@ -360,9 +366,14 @@ def test_predict_contacts_decodes_autoregressively(geometry):
                 contacts = [batch["object_points"][b, order[b, rank]]]
                 chosen = [int(order[b, rank])]
                 for n in range(1, 6):  # greedy: argmax of head n given the decoded contacts so far
-                    geometric = (normals[b:b + 1], normals[b, chosen][None]) if geometry else ()
-                    logits = model.ar_heads.heads[n - 1](encoding.point_features[b:b + 1], encoding.conditions[b:b + 1, n],
-                                                         encoding.points[b:b + 1], torch.stack(contacts)[None] * model.config.input_scale, *geometric)
+                    geometric = (normals[b : b + 1], normals[b, chosen][None]) if geometry else ()
+                    logits = model.ar_heads.heads[n - 1](
+                        encoding.point_features[b : b + 1],
+                        encoding.conditions[b : b + 1, n],
+                        encoding.points[b : b + 1],
+                        torch.stack(contacts)[None] * model.config.input_scale,
+                        *geometric,
+                    )
                     assert prediction.index[b, r, n] == logits.argmax()
                     contacts.append(batch["object_points"][b, logits.argmax()])
                     chosen.append(int(logits.argmax()))
@@ -378,18 +389,21 @@ def test_predict_contacts_decodes_autoregressively(geometry):
 
 
 # ------------------------------------------------------------------------------ configs, registry, checkpoints
-@pytest.mark.parametrize("name,overrides,message", [
-    ("geomatchpp_small", {"use_morphology": False, "feature_set": "joints"}, "use_morphology=False"),
-    ("geomatchpp", {"attention_axis": "channels", "mask_padding": False}, "needs object_points"),
-    ("geomatchpp", {"attention_axis": "channels", "object_points": 2048}, "mask_padding"),
-    ("geomatchpp", {"num_heads": 3}, "embed_dim 512 is not divisible by num_heads 3"),
-    ("geomatchpp", {"object_points": 2048}, "only used by attention_axis='channels'"),
-    ("geomatch", {"temperature": -1.0}, "temperature must be"),
-    ("geomatch", {"proj_dim": 1024}, "proj_dim 1024 is wider than embed_dim 512"),
-    ("geomatch", {"num_keypoints": 1}, "num_keypoints"),
-    ("geomatchpp", {"encoders": "thawed"}, "encoders must be one of"),
-    ("geomatch", {"no_such_field": 1}, "unknown option"),
-])
+@pytest.mark.parametrize(
+    "name,overrides,message",
+    [
+        ("geomatchpp_small", {"use_morphology": False, "feature_set": "joints"}, "use_morphology=False"),
+        ("geomatchpp", {"attention_axis": "channels", "mask_padding": False}, "needs object_points"),
+        ("geomatchpp", {"attention_axis": "channels", "object_points": 2048}, "mask_padding"),
+        ("geomatchpp", {"num_heads": 3}, "embed_dim 512 is not divisible by num_heads 3"),
+        ("geomatchpp", {"object_points": 2048}, "only used by attention_axis='channels'"),
+        ("geomatch", {"temperature": -1.0}, "temperature must be"),
+        ("geomatch", {"proj_dim": 1024}, "proj_dim 1024 is wider than embed_dim 512"),
+        ("geomatch", {"num_keypoints": 1}, "num_keypoints"),
+        ("geomatchpp", {"encoders": "thawed"}, "encoders must be one of"),
+        ("geomatch", {"no_such_field": 1}, "unknown option"),
+    ],
+)
 def test_configs_reject_impossible_combinations(name, overrides, message):
     with pytest.raises(ConfigError, match=message) as caught:
         create_model(name, **overrides)
@@ -398,8 +412,18 @@ def test_configs_reject_impossible_combinations(name, overrides, message):
 
 def test_registry_lists_sizes_and_rejects_unknown_names():
     names = list_models()
-    assert {"geomatch", "geomatch_small", "geomatchpp", "geomatchpp_small", "geomatchpp_pointcloud", "geomatchpp_joints",
-            "geomatchpp_links", "geomatchpp_scratch", "geomatchpp_finetune", "geomatchpp_channels"} <= set(names)
+    assert {
+        "geomatch",
+        "geomatch_small",
+        "geomatchpp",
+        "geomatchpp_small",
+        "geomatchpp_pointcloud",
+        "geomatchpp_joints",
+        "geomatchpp_links",
+        "geomatchpp_scratch",
+        "geomatchpp_finetune",
+        "geomatchpp_channels",
+    } <= set(names)
     assert all(f"{n}_small" in names for n in list_models(size="paper"))
     assert list_models("geomatch_*", family="geomatch") == ["geomatch_reference", "geomatch_reference_small", "geomatch_small"]
     with pytest.raises(ConfigError, match="unknown model 'geomatchxx'"):
@@ -417,17 +441,20 @@ def _saved(tmp_path):
     return model, model.save_pretrained(tmp_path / "ckpt")
 
 
-@pytest.mark.parametrize("tamper,message", [
-    (lambda d: (d / "config.json").write_text("{not json"), "unreadable JSON"),
-    (lambda d: _edit(d, format="other"), "not a gmpp model config"),
-    (lambda d: _edit(d, format_version=99), "format version 99"),
-    (lambda d: _edit(d, dataset_schema_version=0), "dataset schema v0"),
-    (lambda d: _edit(d, type="resnet"), "unknown model type 'resnet'"),
-    (lambda d: _edit_config(d, hidden_size=3), "unknown field"),
-    (lambda d: _edit_config(d, gcn_hidden=32), "shape"),
-    (lambda d: (d / "model.safetensors").write_bytes(b"garbage" * 10), "not a readable safetensors file"),
-    (lambda d: (d / "model.safetensors").unlink(), "no model.safetensors"),
-])
+@pytest.mark.parametrize(
+    "tamper,message",
+    [
+        (lambda d: (d / "config.json").write_text("{not json"), "unreadable JSON"),
+        (lambda d: _edit(d, format="other"), "not a gmpp model config"),
+        (lambda d: _edit(d, format_version=99), "format version 99"),
+        (lambda d: _edit(d, dataset_schema_version=0), "dataset schema v0"),
+        (lambda d: _edit(d, type="resnet"), "unknown model type 'resnet'"),
+        (lambda d: _edit_config(d, hidden_size=3), "unknown field"),
+        (lambda d: _edit_config(d, gcn_hidden=32), "shape"),
+        (lambda d: (d / "model.safetensors").write_bytes(b"garbage" * 10), "not a readable safetensors file"),
+        (lambda d: (d / "model.safetensors").unlink(), "no model.safetensors"),
+    ],
+)
 def test_from_pretrained_refuses_mismatches_in_one_line(tamper, message, tmp_path):
     _, folder = _saved(tmp_path)
     tamper(folder)
@@ -492,9 +519,17 @@ def test_zoo_entry_with_weights_loads_and_checks_its_hash(tmp_path, monkeypatch)
 
     model, folder = _saved(tmp_path / "zoo")
     folder.rename(tmp_path / "zoo" / "tiny")
-    entry = {"name": "tiny", "model": "geomatch_small", "description": "test", "paper": "-", "license": "-", "data": {"preprocess": {}},
-             "command": "gmpp train --data x.h5 --model geomatch_small --out runs/tiny", "weights": "tiny",
-             "sha256": sha256_file(tmp_path / "zoo" / "tiny" / "model.safetensors")}
+    entry = {
+        "name": "tiny",
+        "model": "geomatch_small",
+        "description": "test",
+        "paper": "-",
+        "license": "-",
+        "data": {"preprocess": {}},
+        "command": "gmpp train --data x.h5 --model geomatch_small --out runs/tiny",
+        "weights": "tiny",
+        "sha256": sha256_file(tmp_path / "zoo" / "tiny" / "model.safetensors"),
+    }
     (tmp_path / "zoo" / "tiny.json").write_text(json.dumps(entry))
     monkeypatch.setenv("GMPP_ZOO", str(tmp_path / "zoo"))
     loaded = from_pretrained("zoo:tiny")

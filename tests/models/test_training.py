@@ -158,8 +158,10 @@ def test_two_process_ddp_matches_one_process_with_the_combined_batch(tiny, tmp_p
     weight_gap = max((p - q).abs().max().item() for p, q in zip(a.parameters(), b.parameters()))
     for key in ("contact_logits", "ar_logits"):
         gap = (out_a[key] - out_b[key]).abs().max().item()
-        print(f"DDP (2 x gloo) vs one process, {single.history[-1]['step']} steps: max |{key} difference| {gap:.1e} "
-              f"(values up to {out_a[key].abs().max().item():.1f}); max |weight difference| {weight_gap:.1e} at lr 1e-3")
+        print(
+            f"DDP (2 x gloo) vs one process, {single.history[-1]['step']} steps: max |{key} difference| {gap:.1e} "
+            f"(values up to {out_a[key].abs().max().item():.1f}); max |weight difference| {weight_gap:.1e} at lr 1e-3"
+        )
         assert gap <= 1e-3 * out_a[key].abs().max().item(), key
 
 
@@ -190,12 +192,15 @@ def _retag(folder, **data_changes):
     (folder / "config.json").write_text(json.dumps(meta))
 
 
-@pytest.mark.parametrize("change,message", [
-    ({"rest_pose": "quarter"}, "preprocessing rest_pose 'quarter' != 'mid'"),
-    ({"gripper_points": 1000}, "preprocessing gripper_points 1000 != 64"),
-    ({"seed": 3}, "preprocessing seed 3 != 0"),
-    ({"split": "holdout_proc_tri3", "held_out_hands": ["proc_tri3"]}, "split 'holdout_proc_tri3' != 'objects'"),
-])
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        ({"rest_pose": "quarter"}, "preprocessing rest_pose 'quarter' != 'mid'"),
+        ({"gripper_points": 1000}, "preprocessing gripper_points 1000 != 64"),
+        ({"seed": 3}, "preprocessing seed 3 != 0"),
+        ({"split": "holdout_proc_tri3", "held_out_hands": ["proc_tri3"]}, "split 'holdout_proc_tri3' != 'objects'"),
+    ],
+)
 def test_init_encoders_refuses_other_preprocessing_or_split(change, message, tiny, tmp_path):
     source = train(config(tiny, tmp_path / "geomatch", epochs=1)).model_dir
     _retag(source, **change)
@@ -252,10 +257,20 @@ def test_epoch_batches_split_the_global_batches():
 def test_run_folder_contents_and_bf16(tiny, tmp_path):
     result = train(config(tiny, tmp_path / "run", precision="bf16", epochs=1, keep_checkpoints=1))
     files = sorted(str(p.relative_to(result.out)) for p in result.out.rglob("*") if p.is_file())
-    assert files == ["checkpoints/epoch_0001/README.md", "checkpoints/epoch_0001/config.json", "checkpoints/epoch_0001/model.safetensors",
-                     "checkpoints/epoch_0001/optimizer.safetensors", "checkpoints/epoch_0001/rng.safetensors",
-                     "checkpoints/epoch_0001/trainer_state.json", "checkpoints/latest.json", "metrics.csv",
-                     "model/README.md", "model/config.json", "model/model.safetensors", "run.json"]
+    assert files == [
+        "checkpoints/epoch_0001/README.md",
+        "checkpoints/epoch_0001/config.json",
+        "checkpoints/epoch_0001/model.safetensors",
+        "checkpoints/epoch_0001/optimizer.safetensors",
+        "checkpoints/epoch_0001/rng.safetensors",
+        "checkpoints/epoch_0001/trainer_state.json",
+        "checkpoints/latest.json",
+        "metrics.csv",
+        "model/README.md",
+        "model/config.json",
+        "model/model.safetensors",
+        "run.json",
+    ]
     meta = json.loads((result.model_dir / "config.json").read_text())
     assert meta["data"]["split"] == "objects" and meta["data"]["held_out_hands"] == [] and meta["training"]["precision"] == "bf16"
     assert meta["data"]["preprocess"]["gripper_points"] == 64 and meta["dataset_schema_version"] == 1
@@ -270,8 +285,22 @@ def test_cli_train_resume_and_one_line_errors(tiny, tmp_path):
     app.command("noop")(lambda: None)
     runner = CliRunner()
     out = tmp_path / "cli"
-    args = ["train", "--data", str(tiny), "--model", "geomatch_small", "--epochs", "1", "--batch-size", "4", "--out", str(out),
-            "--model-arg", "input_scale=20", "--no-tensorboard"]
+    args = [
+        "train",
+        "--data",
+        str(tiny),
+        "--model",
+        "geomatch_small",
+        "--epochs",
+        "1",
+        "--batch-size",
+        "4",
+        "--out",
+        str(out),
+        "--model-arg",
+        "input_scale=20",
+        "--no-tensorboard",
+    ]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert "epoch 1 (reported model)" in result.stdout and (out / "model" / "config.json").is_file()
@@ -282,8 +311,12 @@ def test_cli_train_resume_and_one_line_errors(tiny, tmp_path):
     more = runner.invoke(app, [*args[:5], "--epochs", "2", *args[7:], "--resume"])
     assert more.exit_code == 0, more.output
     assert len(json.loads((out / "checkpoints" / "epoch_0002" / "trainer_state.json").read_text())["history"]) == 2
-    for bad, message in ((["--model", "nope"], "unknown model 'nope'"), (["--holdout-hand", "shadowhand"], "no split 'holdout_shadowhand'"),
-                         (["--model-arg", "temperature=-1"], "temperature must be"), (["--precision", "fp16"], "fp16 needs a GPU")):
+    for bad, message in (
+        (["--model", "nope"], "unknown model 'nope'"),
+        (["--holdout-hand", "shadowhand"], "no split 'holdout_shadowhand'"),
+        (["--model-arg", "temperature=-1"], "temperature must be"),
+        (["--precision", "fp16"], "fp16 needs a GPU"),
+    ):
         result = runner.invoke(app, ["train", "--data", str(tiny), "--out", str(tmp_path / "bad"), "--model", "geomatch_small", *bad])
         assert result.exit_code == 2 and message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
 
@@ -301,9 +334,11 @@ def test_check_dataset_compatible(tiny, tmp_path):
 # ------------------------------------------------------------------------------ runs side by side
 def _runs(tiny, root):
     """Three runs; the frozen GeoMatch++ is listed before the GeoMatch whose encoders it needs."""
-    return [config(tiny, root / "a", model="geomatchpp_scratch_small", epochs=2, seed=1),
-            config(tiny, root / "pp", model="geomatchpp_small", init_encoders=str(root / "gm" / "model"), epochs=1),
-            config(tiny, root / "gm", epochs=1)]
+    return [
+        config(tiny, root / "a", model="geomatchpp_scratch_small", epochs=2, seed=1),
+        config(tiny, root / "pp", model="geomatchpp_small", init_encoders=str(root / "gm" / "model"), epochs=1),
+        config(tiny, root / "gm", epochs=1),
+    ]
 
 
 @pytest.mark.slow
@@ -314,8 +349,9 @@ def test_runs_side_by_side_equal_runs_in_turn_and_wait_for_their_encoders(tiny, 
     events = []
 
     def new_callbacks():
-        return TrainCallbacks(on_start=lambda summary: events.append(("start", summary["out"])),
-                              on_epoch_end=lambda row: events.append(("epoch", row["epoch"])))
+        return TrainCallbacks(
+            on_start=lambda summary: events.append(("start", summary["out"])), on_epoch_end=lambda row: events.append(("epoch", row["epoch"]))
+        )
 
     train_runs(_runs(tiny, tmp_path / "side"), processes=2, new_callbacks=new_callbacks)
     for name in ("a", "pp", "gm"):

@@ -37,8 +37,7 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("ray_cluster")]  # one h
 runner = CliRunner()
 RAY = Path(sys.executable).with_name("ray")
 OBJECTS = "primitive+box_small,primitive+small_ball"
-SYNTH = ["--hand", "proc_pinch2", "--per-object", "2", "--restarts", "16", "--iterations", "150", "--max-batches", "1",
-         "--physics-seeds", "1"]
+SYNTH = ["--hand", "proc_pinch2", "--per-object", "2", "--restarts", "16", "--iterations", "150", "--max-batches", "1", "--physics-seeds", "1"]
 
 
 def _free_port() -> int:
@@ -55,10 +54,23 @@ def cluster(tmp_path_factory):
     log = tmp_path_factory.mktemp("ray") / "head.log"
     with open(log, "wb") as handle:
         head = subprocess.Popen(
-            [str(RAY), "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2",
-             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}"],
-            stdout=handle, stderr=subprocess.STDOUT, start_new_session=True,
-            env={**os.environ, "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"})  # SIGTERM: stop now, no 30 s drain
+            [
+                str(RAY),
+                "start",
+                "--head",
+                "--block",
+                "--node-ip-address=127.0.0.1",
+                f"--port={port}",
+                "--num-cpus=2",
+                "--include-dashboard=false",
+                "--disable-usage-stats",
+                f"--temp-dir={temp}",
+            ],
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0"},
+        )  # SIGTERM: stop now, no 30 s drain
     try:
         deadline = time.monotonic() + 120
         while b"Ray runtime started" not in log.read_bytes():

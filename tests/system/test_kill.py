@@ -26,8 +26,9 @@ def _gmpp(*args) -> subprocess.CompletedProcess:
 
 def _kill_when(args, ready: Callable[[], bool], timeout: float = 300) -> None:
     """Start the command in its own process group, wait until `ready()`, then SIGKILL the group."""
-    process = subprocess.Popen([sys.executable, "-m", "cli.main", *map(str, args)], cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
-                               stderr=subprocess.PIPE, text=True, start_new_session=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cli.main", *map(str, args)], cwd=REPO_ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     deadline = time.monotonic() + timeout
     while not ready():
         if process.poll() is not None:
@@ -47,8 +48,19 @@ def _finish(args) -> None:
 
 
 def test_preprocess(tmp_path):
-    args = lambda out: ["preprocess", "--multidex", EMBEDDED, "--hands", "proc_pinch2,proc_tri3,proc_quad4", "--object-points", "256",
-                         "--gripper-points", "128", "--out", out]
+    args = lambda out: [
+        "preprocess",
+        "--multidex",
+        EMBEDDED,
+        "--hands",
+        "proc_pinch2,proc_tri3,proc_quad4",
+        "--object-points",
+        "256",
+        "--gripper-points",
+        "128",
+        "--out",
+        out,
+    ]
     _finish(args(tmp_path / "straight.h5"))
     out = tmp_path / "killed.h5"
     partial = tmp_path / "killed.h5.partial"
@@ -70,8 +82,25 @@ def test_preprocess(tmp_path):
 
 def test_synthesize(tmp_path):
     objects = "primitive+box_small,primitive+small_ball"
-    args = lambda out: ["synthesize", "--hand", "proc_pinch2", "--objects", objects, "--per-object", "2", "--restarts", "8",
-                        "--iterations", "100", "--max-batches", "1", "--protocol", "none", "--out", out]
+    args = lambda out: [
+        "synthesize",
+        "--hand",
+        "proc_pinch2",
+        "--objects",
+        objects,
+        "--per-object",
+        "2",
+        "--restarts",
+        "8",
+        "--iterations",
+        "100",
+        "--max-batches",
+        "1",
+        "--protocol",
+        "none",
+        "--out",
+        out,
+    ]
     _finish(args(tmp_path / "straight"))
     out = tmp_path / "killed"
     parts = out / "proc_pinch2" / "parts"
@@ -84,14 +113,41 @@ def test_synthesize(tmp_path):
 @pytest.fixture(scope="module")
 def small_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("data") / "small.h5"
-    _finish(["preprocess", "--multidex", EMBEDDED / "proc_pinch2" / "proc_pinch2.pt", "--objects", "primitive+ball,primitive+puck",
-             "--object-points", "256", "--gripper-points", "128", "--out", out])
+    _finish(
+        [
+            "preprocess",
+            "--multidex",
+            EMBEDDED / "proc_pinch2" / "proc_pinch2.pt",
+            "--objects",
+            "primitive+ball,primitive+puck",
+            "--object-points",
+            "256",
+            "--gripper-points",
+            "128",
+            "--out",
+            out,
+        ]
+    )
     return out
 
 
 def test_train(tmp_path, small_dataset):
-    args = lambda out, *more: ["train", "--data", small_dataset, "--model", "geomatch_small", "--epochs", "6", "--batch-size", "4",
-                               "--threads", "1", "--out", out, *more]
+    args = lambda out, *more: [
+        "train",
+        "--data",
+        small_dataset,
+        "--model",
+        "geomatch_small",
+        "--epochs",
+        "6",
+        "--batch-size",
+        "4",
+        "--threads",
+        "1",
+        "--out",
+        out,
+        *more,
+    ]
     _finish(args(tmp_path / "straight"))
     out = tmp_path / "killed"
     _kill_when(args(out), lambda: (out / "checkpoints" / "epoch_0002").is_dir())
@@ -99,16 +155,37 @@ def test_train(tmp_path, small_dataset):
     _finish(args(out, "--resume"))
     for name in ("model/model.safetensors", "checkpoints/epoch_0006/optimizer.safetensors", "metrics.csv"):
         if name == "metrics.csv":  # wall times differ; every other column is equal
-            rows = [[{k: v for k, v in zip(lines[0].split(","), line.split(",")) if "time" not in k and "per_s" not in k}
-                     for line in lines[1:]] for lines in ((tmp_path / run / name).read_text().splitlines() for run in ("straight", "killed"))]
+            rows = [
+                [{k: v for k, v in zip(lines[0].split(","), line.split(",")) if "time" not in k and "per_s" not in k} for line in lines[1:]]
+                for lines in ((tmp_path / run / name).read_text().splitlines() for run in ("straight", "killed"))
+            ]
             assert rows[0] == rows[1]
         else:
             assert (out / name).read_bytes() == (tmp_path / "straight" / name).read_bytes(), name
 
 
 def test_eval(tmp_path, small_dataset):
-    args = lambda out: ["eval", "--baseline", "random", "--hand", "proc_pinch2", "--objects", "primitive+ball,primitive+puck",
-                        "--data", small_dataset, "--ranks", "0,20", "--ik-iterations", "20", "--ik-starts", "2", "--seeds", "2", "--out", out]
+    args = lambda out: [
+        "eval",
+        "--baseline",
+        "random",
+        "--hand",
+        "proc_pinch2",
+        "--objects",
+        "primitive+ball,primitive+puck",
+        "--data",
+        small_dataset,
+        "--ranks",
+        "0,20",
+        "--ik-iterations",
+        "20",
+        "--ik-starts",
+        "2",
+        "--seeds",
+        "2",
+        "--out",
+        out,
+    ]
     _finish(args(tmp_path / "straight"))
     out = tmp_path / "killed"
     _kill_when(args(out), lambda: (out / "random" / "seed_0" / "done.json").is_file())

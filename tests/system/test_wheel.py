@@ -25,13 +25,19 @@ def installed(tmp_path_factory) -> dict:
     folder = tmp_path_factory.mktemp("wheel")
     source = folder / "source"  # a copy: setuptools builds in the source tree (build/, *.egg-info)
     shutil.copytree(REPO_ROOT, source, ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__", "demo-out", ".pytest_cache"))
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(folder)],
-                           cwd=folder, capture_output=True, text=True, timeout=600)
+    build = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q", "-w", str(folder)],
+        cwd=folder,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert build.returncode == 0, build.stderr[-2000:]
     wheel = next(folder.glob("gmpp-*.whl"))
     target = folder / "site"
-    install = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
-                             capture_output=True, text=True, timeout=600)
+    install = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)], capture_output=True, text=True, timeout=600
+    )
     assert install.returncode == 0, install.stderr[-2000:]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(target), sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]])}
     env.pop("GMPP_ZOO", None)
@@ -39,8 +45,9 @@ def installed(tmp_path_factory) -> dict:
 
 
 def _gmpp(installed: dict, *args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-S", "-m", "cli.main", *map(str, args)], cwd=installed["cwd"], env=installed["env"],
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-S", "-m", "cli.main", *map(str, args)], cwd=installed["cwd"], env=installed["env"], capture_output=True, text=True, timeout=600
+    )
 
 
 def test_the_installed_copy_is_the_wheel(installed):
@@ -62,11 +69,41 @@ def test_zoo_list_and_generate_from_the_wheel(installed, tmp_path):
     from gmpp_models.experiments.demo import DEMO_PREPROCESS
 
     pinch = installed["site"] / "gmpp_data" / "embedded_data" / "MultiDex" / "proc_pinch2" / "proc_pinch2.pt"
-    made = _gmpp(installed, "preprocess", "--multidex", pinch, "--objects", "primitive+ball", "--object-points", DEMO_PREPROCESS["object_points"],
-                 "--gripper-points", DEMO_PREPROCESS["gripper_points"], "--out", data)
+    made = _gmpp(
+        installed,
+        "preprocess",
+        "--multidex",
+        pinch,
+        "--objects",
+        "primitive+ball",
+        "--object-points",
+        DEMO_PREPROCESS["object_points"],
+        "--gripper-points",
+        DEMO_PREPROCESS["gripper_points"],
+        "--out",
+        data,
+    )
     assert made.returncode == 0, made.stderr
     out = tmp_path / "grasps.pt"
-    generated = _gmpp(installed, "generate", "--model", f"zoo:{ZOO_MODEL}", "--data", data, "--hand", "proc_pinch2", "--objects", "primitive+ball",
-                      "--ranks", "0", "--ik-iterations", "5", "--ik-starts", "1", "--out", out)
+    generated = _gmpp(
+        installed,
+        "generate",
+        "--model",
+        f"zoo:{ZOO_MODEL}",
+        "--data",
+        data,
+        "--hand",
+        "proc_pinch2",
+        "--objects",
+        "primitive+ball",
+        "--ranks",
+        "0",
+        "--ik-iterations",
+        "5",
+        "--ik-starts",
+        "1",
+        "--out",
+        out,
+    )
     assert generated.returncode == 0, generated.stderr
     assert out.is_file() and out.with_suffix(".generation.json").is_file()

@@ -192,8 +192,7 @@ def _run(protocol, q, hand, obj):
     object_files = build_object_urdf(obj, protocol.object)
     interior = ObjectInterior(obj.mesh, object_files.pieces())
     with BulletScene() as scene:
-        return simulate_grasp(scene, protocol, q, hand, build_hand_urdf(hand, protocol.hand), obj, object_files, interior,
-                              np.random.default_rng(0))
+        return simulate_grasp(scene, protocol, q, hand, build_hand_urdf(hand, protocol.hand), obj, object_files, interior, np.random.default_rng(0))
 
 
 def _finger_gap(hand, q) -> float:
@@ -240,8 +239,7 @@ def test_compliant_root_yields_load_over_stiffness(pinch_on_box):
     """A steady load F on a compliant drive settles F/K off its target: the hand alone, gravity on every body, so
     the root's z drive carries the weight of every link below it (pybullet's own masses)."""
     pinch, _, q = pinch_on_box
-    protocol = load_protocol("strict", {"physics.gravity_bodies": "all", "physics.gravity_from": "start",
-                                         "hand.stiffness": 400.0, "hand.damping": 400.0})
+    protocol = load_protocol("strict", {"physics.gravity_bodies": "all", "physics.gravity_from": "start", "hand.stiffness": 400.0, "hand.damping": 400.0})
     files = build_hand_urdf(pinch, protocol.hand)
     with BulletScene() as scene:
         scene.load(protocol, pinch, files)
@@ -253,8 +251,10 @@ def test_compliant_root_yields_load_over_stiffness(pinch_on_box):
         import pybullet as p
 
         z = p.getJointState(scene.hand_body, scene.root_joints[2], physicsClientId=scene.client)[0]
-        mass = sum(p.getDynamicsInfo(scene.hand_body, j, physicsClientId=scene.client)[0]
-                   for j in range(2, p.getNumJoints(scene.hand_body, physicsClientId=scene.client)))
+        mass = sum(
+            p.getDynamicsInfo(scene.hand_body, j, physicsClientId=scene.client)[0]
+            for j in range(2, p.getNumJoints(scene.hand_body, physicsClientId=scene.client))
+        )
     sag = targets[2] - z
     assert sag == pytest.approx(mass * 9.81 / 400.0, rel=0.03)  # F / K: the hand's weight over the stiffness
 
@@ -266,8 +266,9 @@ def test_every_factor_changes_exactly_what_it_names():
     base = load_protocol("gendexgrasp").to_dict()
     for factor in FACTORS:
         changed = load_protocol("gendexgrasp", factor.overrides).to_dict()
-        differing = {f"{section}.{key}" for section in base if isinstance(base[section], dict)
-                     for key in base[section] if base[section][key] != changed[section][key]}
+        differing = {
+            f"{section}.{key}" for section in base if isinstance(base[section], dict) for key in base[section] if base[section][key] != changed[section][key]
+        }
         assert differing == set(factor.overrides), factor.name
 
 
@@ -278,22 +279,32 @@ def _report_cell(k, n):
 
 def test_eval_tables_put_protocols_side_by_side_paper_faithful_first():
     def rows(k):
-        entry = dict(_report_cell(k, 8), seed_std=None, joint_std=0.1, dro_std=0.2, ik_under_2mm=1.0,
-                     seconds_per_grasp={"contacts": 0.1, "ik": 0.2})
+        entry = dict(_report_cell(k, 8), seed_std=None, joint_std=0.1, dro_std=0.2, ik_under_2mm=1.0, seconds_per_grasp={"contacts": 0.1, "ik": 0.2})
         return [{"label": "random", "hands": {"barrett": entry}, "mean": dict(entry), "objects": ["contactdb+apple"]}]
 
-    report = {"protocol": "gendexgrasp", "protocol_sha256": "a" * 64, "ik_preset": "gmpp", "seeds": [0], "grasps_per_pair": 4,
-              "generation": {"ranks": [0, 20, 50, 100], "candidates": 1},
-              "protocols": [{"name": "gendexgrasp", "sha256": "a" * 64}, {"name": "strict", "sha256": "b" * 64}],
-              "methods": rows(7), "by_protocol": {"gendexgrasp": rows(7), "strict": rows(2)}}
+    report = {
+        "protocol": "gendexgrasp",
+        "protocol_sha256": "a" * 64,
+        "ik_preset": "gmpp",
+        "seeds": [0],
+        "grasps_per_pair": 4,
+        "generation": {"ranks": [0, 20, 50, 100], "candidates": 1},
+        "protocols": [{"name": "gendexgrasp", "sha256": "a" * 64}, {"name": "strict", "sha256": "b" * 64}],
+        "methods": rows(7),
+        "by_protocol": {"gendexgrasp": rows(7), "strict": rows(2)},
+    }
     text = markdown_table(report)
     assert text.index("### Protocol `gendexgrasp` (paper-faithful)") < text.index("### Protocol `strict`") < text.index("### Side by side")
     assert "87.5 [" in text and "25.0 [" in text and "(sha256 bbbbbbbbbbbb)" in text
-    side = text[text.index("### Side by side"):]
+    side = text[text.index("### Side by side") :]
     assert "| random | 87.5 [" in side and side.index("87.5") < side.index("25.0")
     table = list(csv.DictReader(io.StringIO("\n".join([",".join(csv_rows(report)[0])] + [",".join(str(v) for v in r.values()) for r in csv_rows(report)]))))
     assert [(r["protocol"], r["hand"], r["succeeded"]) for r in table] == [
-        ("gendexgrasp", "barrett", "7"), ("gendexgrasp", "mean", "7"), ("strict", "barrett", "2"), ("strict", "mean", "2")]
+        ("gendexgrasp", "barrett", "7"),
+        ("gendexgrasp", "mean", "7"),
+        ("strict", "barrett", "2"),
+        ("strict", "mean", "2"),
+    ]
     single = dict(report)
     single.pop("by_protocol")
     assert "### Protocol" not in markdown_table(single)  # one protocol: the table as before
@@ -302,25 +313,33 @@ def test_eval_tables_put_protocols_side_by_side_paper_faithful_first():
 def test_discrimination_table_and_gap_from_counts():
     records = lambda k, n: [{"success": i < k, "penetration": {"flagged": False}} for i in range(n)]  # noqa: E731
     assert cell(records(3, 8)) == {"grasps": 8, "succeeded": 3, "success": 0.375, "wilson95": list(wilson_interval(3, 8)), "penetrating": 0}
-    rows = [{"name": "dataset", "group": "dataset", "protocols": {"strict": cell(records(7, 8))}},
-            {"name": "random contacts, IK gmpp", "group": "random contacts", "protocols": {"strict": cell(records(2, 8))}},
-            {"name": "random contacts, IK geomatch", "group": "random contacts", "protocols": {"strict": cell(records(1, 8))}},
-            {"name": "random poses", "group": "random poses", "protocols": {"strict": cell(records(0, 8))}}]
+    rows = [
+        {"name": "dataset", "group": "dataset", "protocols": {"strict": cell(records(7, 8))}},
+        {"name": "random contacts, IK gmpp", "group": "random contacts", "protocols": {"strict": cell(records(2, 8))}},
+        {"name": "random contacts, IK geomatch", "group": "random contacts", "protocols": {"strict": cell(records(1, 8))}},
+        {"name": "random poses", "group": "random poses", "protocols": {"strict": cell(records(0, 8))}},
+    ]
     gap = gaps(rows, ["strict"])["strict"]
     assert gap["dataset"] == 0.875 and gap["random_contacts_max"] == 0.25 and gap["gap"] == pytest.approx(0.625)
     assert gap["meets_target"]
-    report = {"protocols": [{"name": "strict"}], "config": {"seed": 0, "per_cell": 8},
-              "hands": {"h": {"source": "x.pt", "objects": {"primitive+can": "train"}, "conditions": rows, "gap": {"strict": gap}}}}
+    report = {
+        "protocols": [{"name": "strict"}],
+        "config": {"seed": 0, "per_cell": 8},
+        "hands": {"h": {"source": "x.pt", "objects": {"primitive+can": "train"}, "conditions": rows, "gap": {"strict": gap}}},
+    }
     text = discrimination_markdown(report)
     assert "| h | 87.5 / 25.0 / +62.5 | yes |" in text and "| dataset | dataset | 87.5 [" in text
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--grasps", "nohand"], "expected HAND=PATH"),
-    (["--grasps", "proc_tri3=/nowhere/grasps"], "not a MultiDex .pt file or a folder"),
-    (["--grasps", f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt", "--protocol", "isaac"], "unknown protocol 'isaac'"),
-    (["--grasps", f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt", "--factors-only"], "--factors-only needs --factors"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--grasps", "nohand"], "expected HAND=PATH"),
+        (["--grasps", "proc_tri3=/nowhere/grasps"], "not a MultiDex .pt file or a folder"),
+        (["--grasps", f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt", "--protocol", "isaac"], "unknown protocol 'isaac'"),
+        (["--grasps", f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt", "--factors-only"], "--factors-only needs --factors"),
+    ],
+)
 def test_discrimination_cli_bad_input_is_one_line_exit_2(tmp_path, args, message):
     result = CliRunner().invoke(app, ["experiment", "discrimination", *args, "--out", str(tmp_path / "out")])
     assert result.exit_code == 2, result.output
@@ -332,8 +351,22 @@ def test_discrimination_cli_bad_input_is_one_line_exit_2(tmp_path, args, message
 def test_discrimination_cli_end_to_end_on_a_procedural_hand(tmp_path):
     """One grasp per cell, geomatch IK (fast), gendexgrasp and strict: every condition, both protocols, the table."""
     out = tmp_path / "out"
-    args = ["experiment", "discrimination", "--grasps", f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt", "--objects", "primitive+can",
-            "--protocol", "gendexgrasp,strict", "--per-cell", "1", "--ik", "geomatch", "--out", str(out)]
+    args = [
+        "experiment",
+        "discrimination",
+        "--grasps",
+        f"proc_tri3={EMBEDDED}/proc_tri3/proc_tri3.pt",
+        "--objects",
+        "primitive+can",
+        "--protocol",
+        "gendexgrasp,strict",
+        "--per-cell",
+        "1",
+        "--ik",
+        "geomatch",
+        "--out",
+        str(out),
+    ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     report = json.loads((out / "discrimination.json").read_text())

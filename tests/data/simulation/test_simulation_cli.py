@@ -39,8 +39,7 @@ def grasp_file(tmp_path_factory) -> Path:
     tri_q = np.concatenate([np.zeros(3), [1, 0, 0, 0, 1, 0], np.full(tri.dof, 0.3)])
     tri_q[:3] = -tri.keypoint_positions(tri_q)[0].mean(axis=0)
     q = [_pinch_q(0.06), _pinch_q(0.06, (0.3, 0, 0)), _pinch_q(0.0, (0, 0, 0.0173)), _pinch_q(0.1), tri_q, tri_q + 0.01]
-    objects = ["primitive+box_small", "primitive+box_small", "primitive+box_small", "primitive+small_ball",
-               "primitive+ball", "primitive+ball"]
+    objects = ["primitive+box_small", "primitive+box_small", "primitive+box_small", "primitive+small_ball", "primitive+ball", "primitive+ball"]
     hands = ["proc_pinch2"] * 4 + ["proc_tri3"] * 2
     return write_multidex(tmp_path_factory.mktemp("grasps") / "grasps.pt", q, objects, hands)
 
@@ -100,8 +99,24 @@ def test_same_seed_same_bytes_and_worker_count_does_not_matter(grasp_file, tmp_p
 
 def test_trajectories_replay_the_start_pose(grasp_file, tmp_path):
     out = tmp_path / "traj.json"
-    result = _invoke([grasp_file, "--protocol", "gendexgrasp", *SHORT, "--hand", "proc_pinch2", "--max-per-pair", 1,
-                      "--record-trajectories", "--record-every", 4, "--fixed-root", "--out", out])
+    result = _invoke(
+        [
+            grasp_file,
+            "--protocol",
+            "gendexgrasp",
+            *SHORT,
+            "--hand",
+            "proc_pinch2",
+            "--max-per-pair",
+            1,
+            "--record-trajectories",
+            "--record-every",
+            4,
+            "--fixed-root",
+            "--out",
+            out,
+        ]
+    )
     assert result.exit_code == 0, result.output
     data = json.loads(out.read_text())
     assert data["protocol"]["parameters"]["hand"]["root"] == "fixed" == data["inputs"]["hands"]["proc_pinch2"]["root"]
@@ -124,14 +139,17 @@ def _write_bad(tmp_path, q, obj="primitive+box_small", hand="proc_pinch2") -> Pa
     return write_multidex(tmp_path / "bad.pt", [q], [obj], [hand])
 
 
-@pytest.mark.parametrize("case, message", [
-    ("unknown_hand", "record 0: unknown hand 'no_such_hand'"),
-    ("unknown_object", "record 0: unknown object 'primitive+no_such_box'"),
-    ("short_q", "record 0: hand 'proc_pinch2' needs q of length 13"),
-    ("nan", "record 0: q contains NaN"),
-    ("missing", "file not found"),
-    ("protocol", "unknown protocol 'isaac'"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("unknown_hand", "record 0: unknown hand 'no_such_hand'"),
+        ("unknown_object", "record 0: unknown object 'primitive+no_such_box'"),
+        ("short_q", "record 0: hand 'proc_pinch2' needs q of length 13"),
+        ("nan", "record 0: q contains NaN"),
+        ("missing", "file not found"),
+        ("protocol", "unknown protocol 'isaac'"),
+    ],
+)
 def test_bad_input_one_line_exit_2_no_file(tmp_path, case, message):
     q = _pinch_q(0.06)
     path = {
@@ -155,8 +173,9 @@ def test_cli_in_a_subprocess_exits_2_with_one_line(tmp_path):
     bad = _write_bad(tmp_path, _pinch_q(0.06)[:-2])
     out = tmp_path / "results.json"
     code = "import typer; from cli.simulate import simulate; typer.run(simulate)"
-    completed = subprocess.run([sys.executable, "-c", code, str(bad), "--out", str(out)], cwd=REPO_ROOT,
-                               capture_output=True, text=True, timeout=120, check=False)
+    completed = subprocess.run(
+        [sys.executable, "-c", code, str(bad), "--out", str(out)], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120, check=False
+    )
     assert completed.returncode == 2, completed.stderr
     lines = [line for line in completed.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "needs q of length 13" in lines[0], completed.stderr

@@ -20,8 +20,7 @@ SPACING = 0.0005  # m: the brute-force measure's surface samples are closer than
 
 def u_bracket() -> trimesh.Trimesh:
     """A 40 x 30 x 16 mm U (a 20 x 22 mm notch), as an STL gives it: every face with its own three vertices."""
-    shape = Polygon([(0, 0), (0.04, 0), (0.04, 0.03), (0.03, 0.03), (0.03, 0.008), (0.01, 0.008), (0.01, 0.03),
-                     (0, 0.03)])
+    shape = Polygon([(0, 0), (0.04, 0), (0.04, 0.03), (0.03, 0.03), (0.03, 0.008), (0.01, 0.008), (0.01, 0.03), (0, 0.03)])
     solid = trimesh.creation.extrude_polygon(shape, 0.016)
     return trimesh.Trimesh(solid.triangles.reshape(-1, 3), np.arange(3 * len(solid.faces)).reshape(-1, 3), process=False)
 
@@ -50,8 +49,7 @@ def brute_force_distances(mesh: trimesh.Trimesh, pieces: list[trimesh.Trimesh]) 
 
 def test_convex_link_gets_one_hull():
     box = trimesh.creation.box(extents=(0.02, 0.03, 0.05))
-    pieces = link_pieces({"tip": box}, "coacd", SETTINGS.coacd_threshold, SETTINGS.coacd_max_pieces,
-                         SETTINGS.hull_tolerance, SETTINGS.max_hull_vertices)["tip"]
+    pieces = link_pieces({"tip": box}, "coacd", SETTINGS.coacd_threshold, SETTINGS.coacd_max_pieces, SETTINGS.hull_tolerance, SETTINGS.max_hull_vertices)["tip"]
     assert len(pieces) == 1
     assert pieces[0].volume == pytest.approx(box.volume, rel=1e-9)
 
@@ -59,8 +57,7 @@ def test_convex_link_gets_one_hull():
 @pytest.mark.slow
 def test_concave_link_pieces_follow_its_surface_within_tolerance():
     mesh = u_bracket()
-    pieces = link_pieces({"u": mesh}, "coacd", SETTINGS.coacd_threshold, SETTINGS.coacd_max_pieces,
-                         SETTINGS.hull_tolerance, SETTINGS.max_hull_vertices)["u"]
+    pieces = link_pieces({"u": mesh}, "coacd", SETTINGS.coacd_threshold, SETTINGS.coacd_max_pieces, SETTINGS.hull_tolerance, SETTINGS.max_hull_vertices)["u"]
     assert 2 <= len(pieces) <= SETTINGS.coacd_max_pieces  # its hull fills the notch: 8 mm to 30 mm from the mesh
     assert all(len(piece.vertices) <= SETTINGS.max_hull_vertices for piece in pieces)
     uncovered, excess = brute_force_distances(mesh, pieces)
@@ -75,8 +72,7 @@ def write_mesh_hand(folder) -> None:
     """A palm (the U bracket), two fingers sharing one concave mesh file (an L) and a box fingertip, each
     link with a visual mesh and a collision, as real hand URDFs have them."""
     u_bracket().export(folder / "palm.stl")
-    ell = trimesh.creation.extrude_polygon(Polygon([(0, 0), (0.012, 0), (0.012, 0.004), (0.004, 0.004),
-                                                    (0.004, 0.03), (0, 0.03)]), 0.012)
+    ell = trimesh.creation.extrude_polygon(Polygon([(0, 0), (0.012, 0), (0.012, 0.004), (0.004, 0.004), (0.004, 0.03), (0, 0.03)]), 0.012)
     ell.export(folder / "finger.stl")
     trimesh.creation.box(extents=(0.01, 0.01, 0.015)).export(folder / "tip.stl")
 
@@ -85,12 +81,20 @@ def write_mesh_hand(folder) -> None:
         return f'<link name="{name}"><visual>{geometry}</visual><collision>{geometry}</collision></link>'
 
     def joint(name, parent, child, xyz):
-        return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
-                f'<origin xyz="{xyz}"/><axis xyz="1 0 0"/><limit lower="0" upper="1.2" effort="5" velocity="2"/></joint>')
+        return (
+            f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="{xyz}"/><axis xyz="1 0 0"/><limit lower="0" upper="1.2" effort="5" velocity="2"/></joint>'
+        )
 
-    parts = [link("palm", "palm.stl"), link("finger_a", "finger.stl"), link("finger_b", "finger.stl"),
-             link("tip_a", "tip.stl"), joint("ja", "palm", "finger_a", "0.005 0.03 0.008"),
-             joint("jb", "palm", "finger_b", "0.035 0.03 0.008"), joint("jt", "finger_a", "tip_a", "0 0.03 0")]
+    parts = [
+        link("palm", "palm.stl"),
+        link("finger_a", "finger.stl"),
+        link("finger_b", "finger.stl"),
+        link("tip_a", "tip.stl"),
+        joint("ja", "palm", "finger_a", "0.005 0.03 0.008"),
+        joint("jb", "palm", "finger_b", "0.035 0.03 0.008"),
+        joint("jt", "finger_a", "tip_a", "0 0.03 0"),
+    ]
     (folder / "meshhand.urdf").write_text('<?xml version="1.0"?>\n<robot name="meshhand">\n' + "\n".join(parts) + "\n</robot>\n")
 
 
@@ -132,7 +136,8 @@ def test_simulate_shows_the_links_of_a_hand_being_built(tmp_path, monkeypatch):
     grasps = write_multidex(tmp_path / "grasps.pt", [q], ["primitive+box_small"], ["proc_pinch2"])
     app = typer.Typer()
     app.command()(simulate)
-    result = CliRunner().invoke(app, [str(grasps), "--out", str(tmp_path / "r.json"), "--workers", "2",
-                                      "--set", "controller.duration=0.1", "--set", "push.duration=0.05"])
+    result = CliRunner().invoke(
+        app, [str(grasps), "--out", str(tmp_path / "r.json"), "--workers", "2", "--set", "controller.duration=0.1", "--set", "push.duration=0.05"]
+    )
     assert result.exit_code == 0, result.output
     assert "collision pieces of proc_pinch2" in result.output

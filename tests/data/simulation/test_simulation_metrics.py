@@ -51,8 +51,7 @@ def test_joint_diversity_is_mean_unbiased_std():
 
 def test_dro_diversity_uses_wrapped_xyz_euler():
     angles = [(0.1, 0.2, 3.1), (0.1, 0.2, -3.1), (0.3, -0.1, 0.0)]
-    q = np.array([_q(np.array([0.01 * i, 0, 0]), Rotation.from_euler("XYZ", a).as_matrix(), [0.1 * i])
-                  for i, a in enumerate(angles)])
+    q = np.array([_q(np.array([0.01 * i, 0, 0]), Rotation.from_euler("XYZ", a).as_matrix(), [0.1 * i]) for i, a in enumerate(angles)])
     form = euler_form(q)
     np.testing.assert_allclose(form[:, 3:6], angles, atol=1e-9)
     expected = np.mean(np.std(np.array([[0.01 * i, 0, 0, *a, 0.1 * i] for i, a in enumerate(angles)]), axis=0, ddof=1))
@@ -60,14 +59,11 @@ def test_dro_diversity_uses_wrapped_xyz_euler():
 
 
 def test_wrap_angle_half_open_interval():
-    np.testing.assert_allclose(wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -4.0]),
-                               [math.pi, math.pi, math.pi, 0.5, -4.0 + 2 * math.pi])
+    np.testing.assert_allclose(wrap_angle([math.pi, -math.pi, 3 * math.pi, 0.5, -4.0]), [math.pi, math.pi, math.pi, 0.5, -4.0 + 2 * math.pi])
 
 
 def test_diversity_counts_only_successful_grasps():
-    q_of = {0: _q(np.zeros(3), np.eye(3), [0.0]), 1: _q(np.zeros(3), np.eye(3), [1.0]),
-            2: _q(np.zeros(3), np.eye(3), [5.0])}
-    records = [{"index": 0, "hand": "h", "success": True}, {"index": 1, "hand": "h", "success": True},
-               {"index": 2, "hand": "h", "success": False}]
+    q_of = {0: _q(np.zeros(3), np.eye(3), [0.0]), 1: _q(np.zeros(3), np.eye(3), [1.0]), 2: _q(np.zeros(3), np.eye(3), [5.0])}
+    records = [{"index": 0, "hand": "h", "success": True}, {"index": 1, "hand": "h", "success": True}, {"index": 2, "hand": "h", "success": False}]
     out = diversity(records, q_of)["h"]
     assert out["successful"] == 2 and out["joint_std"] == pytest.approx(np.std([0.0, 1.0], ddof=1))

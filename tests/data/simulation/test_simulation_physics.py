@@ -62,8 +62,7 @@ def run(protocol_name, q=None, hand=None, obj=None, fix_object=False, seed=0):
     hand_files = build_hand_urdf(hand, protocol.hand) if hand is not None else None
     interior = ObjectInterior(obj.mesh, object_files.pieces()) if hand is not None else None
     with BulletScene() as scene:
-        return simulate_grasp(scene, protocol, q, hand, hand_files, obj, object_files, interior,
-                              np.random.default_rng(seed), fix_object=fix_object)
+        return simulate_grasp(scene, protocol, q, hand, hand_files, obj, object_files, interior, np.random.default_rng(seed), fix_object=fix_object)
 
 
 def test_free_object_gendexgrasp_moves_about_3_cm_per_window(box):
@@ -98,8 +97,14 @@ def test_pinned_object_passes(box, protocol_name):
 @pytest.mark.parametrize("protocol_name", ["gendexgrasp", "dro"])
 def test_constructed_good_grasp_passes(pinch, box, good_grasp, protocol_name):
     record = run(protocol_name, good_grasp, pinch, box)
-    print(f"good grasp, {protocol_name}: windows (mm)", [round(1000 * w["distance"], 3) for w in record["windows"]],
-          "net (mm)", round(1000 * record["net_distance"], 3), "moved", record["controller"]["moved_joints"])
+    print(
+        f"good grasp, {protocol_name}: windows (mm)",
+        [round(1000 * w["distance"], 3) for w in record["windows"]],
+        "net (mm)",
+        round(1000 * record["net_distance"], 3),
+        "moved",
+        record["controller"]["moved_joints"],
+    )
     assert record["success"], record["windows"]
     assert record["max_window_distance"] < 0.005
     assert not record["penetration"]["flagged"]

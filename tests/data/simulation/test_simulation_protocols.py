@@ -59,21 +59,24 @@ def test_user_protocol_extends_a_preset(tmp_path):
     assert protocol.steps(protocol.push.duration) == 200 and protocol.steps(protocol.controller.duration) == 100
 
 
-@pytest.mark.parametrize("text, message", [
-    ("extends: dro\nname: x\nversion: 1\npush:\n  duraton: 2\n", "push: unknown key 'duraton'"),
-    ("extends: dro\nname: x\nversion: 1\npusher: {}\n", "unknown key 'pusher'"),
-    ("extends: dro\nname: x\nversion: 1\npush:\n  duration: -1\n", "push.duration: must be > 0"),
-    ("extends: dro\nname: x\nversion: 1\npush:\n  directions: [+x, +w]\n", "'+w' is not a direction"),
-    ("extends: dro\nname: x\nversion: 1\ncriterion:\n  kind: average\n", "'average' is not one of per_window, net"),
-    ("extends: dro\nname: x\nversion: 1\nhand:\n  friction: lots\n", "hand.friction: must be a number"),
-    ("extends: dro\nname: x\nversion: 1\nhand:\n  root_effort: [1, 2]\n", "must have 6 entries"),
-    ("extends: dro\nname: x\nversion: 0\n", "'version' must be a positive integer"),
-    ("extends: isaac\nname: x\nversion: 1\n", "extends 'isaac' is not a preset"),
-    ("extends: dro\nname: x\nversion: 1\npush: [1, 2]\n", "section 'push' must be a mapping"),
-    ("name: x\nversion: 1\n", "physics: missing key 'time_step'"),
-    ("extends: dro\nname: x\nversion: 1\ncontroller:\n  hands:\n    barrett: {link_dir: [1, 0, 0]}\n", "unknown key 'link_dir'"),
-    ("name: [unclosed\n", "not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("extends: dro\nname: x\nversion: 1\npush:\n  duraton: 2\n", "push: unknown key 'duraton'"),
+        ("extends: dro\nname: x\nversion: 1\npusher: {}\n", "unknown key 'pusher'"),
+        ("extends: dro\nname: x\nversion: 1\npush:\n  duration: -1\n", "push.duration: must be > 0"),
+        ("extends: dro\nname: x\nversion: 1\npush:\n  directions: [+x, +w]\n", "'+w' is not a direction"),
+        ("extends: dro\nname: x\nversion: 1\ncriterion:\n  kind: average\n", "'average' is not one of per_window, net"),
+        ("extends: dro\nname: x\nversion: 1\nhand:\n  friction: lots\n", "hand.friction: must be a number"),
+        ("extends: dro\nname: x\nversion: 1\nhand:\n  root_effort: [1, 2]\n", "must have 6 entries"),
+        ("extends: dro\nname: x\nversion: 0\n", "'version' must be a positive integer"),
+        ("extends: isaac\nname: x\nversion: 1\n", "extends 'isaac' is not a preset"),
+        ("extends: dro\nname: x\nversion: 1\npush: [1, 2]\n", "section 'push' must be a mapping"),
+        ("name: x\nversion: 1\n", "physics: missing key 'time_step'"),
+        ("extends: dro\nname: x\nversion: 1\ncontroller:\n  hands:\n    barrett: {link_dir: [1, 0, 0]}\n", "unknown key 'link_dir'"),
+        ("name: [unclosed\n", "not valid YAML"),
+    ],
+)
 def test_bad_protocol_files_are_one_line_errors(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
     path.write_text(text)

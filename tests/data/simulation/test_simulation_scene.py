@@ -79,8 +79,7 @@ def test_virtual_root_is_intrinsic_xyz_euler():
     with BulletScene() as scene:
         scene.load(protocol, hand, files)
         scene.set_hand_state(q)
-        values = [p.getJointState(scene.hand_body, scene.joint_index[name], physicsClientId=scene.client)[0]
-                  for name in ROOT_JOINTS]
+        values = [p.getJointState(scene.hand_body, scene.joint_index[name], physicsClientId=scene.client)[0] for name in ROOT_JOINTS]
     rotation = hand.link_transforms(q)[0, 0, :3, :3]
     a, b, c = values[3:]
     rx = Rotation.from_euler("x", a).as_matrix()
@@ -167,7 +166,7 @@ def test_damping_factor_matches_physx_decay_rate():
     # PhysX: v <- v (1 - c h) per step h; per unit time that is (1 - c h)^(1/h) whatever our step
     factor = damping_factor(10.0, 1 / 120, 1 / 240)
     assert factor == pytest.approx((1 - 10 / 120) ** 0.5)
-    assert factor ** 240 == pytest.approx((1 - 10 / 120) ** 120)
+    assert factor**240 == pytest.approx((1 - 10 / 120) ** 120)
     assert damping_factor(0.0, 1 / 120, 1 / 240) == 1.0
     assert damping_factor(1000.0, 1 / 120, 1 / 240) == 0.0
 

@@ -50,9 +50,13 @@ def _pair(dataset, hand: str, object_: str) -> dict:
         names = [n.decode() for n in file["object_names"][()]]
         rows = np.flatnonzero(file[f"grasps/{hand}/object_index"][()] == names.index(object_))
         group = file[f"grasps/{hand}"]
-        return {"rows": rows, "names": names, **{key: group[key][()][rows] for key in
-                ("q", "keypoints", "contact_index", "contact_active", "soft_contact")},
-                "points": file[f"objects/{object_}/points"][()], "hand_names": [n.decode() for n in file["hand_names"][()]]}
+        return {
+            "rows": rows,
+            "names": names,
+            **{key: group[key][()][rows] for key in ("q", "keypoints", "contact_index", "contact_active", "soft_contact")},
+            "points": file[f"objects/{object_}/points"][()],
+            "hand_names": [n.decode() for n in file["hand_names"][()]],
+        }
 
 
 def _transform(row: dict) -> np.ndarray:
@@ -70,18 +74,36 @@ def test_saved_view_has_every_stream_of_the_pair(dataset, recording):
     keys = [part(f"{slot}_{k.name}") for slot, k in enumerate(hand.keypoints)]
     links = hand.link_names
     expected = {
-        "/grasp", "/rest", "/grasp/object/mesh", "/grasp/object/contact_map", "/grasp/keypoints", "/grasp/top_contacts",
-        "/rest/gripper_cloud", "/rest/keypoints", "/rest/morphology/nodes", "/rest/morphology/edges",
-        "/info/dataset", "/info/morphology", "/info/grasp", "/plots/penetration_mm/max", "/plots/penetration_mm/mean",
-        *(f"/grasp/labels/{k}" for k in keys), *(f"/plots/keypoint_distance_mm/{k}" for k in keys),
+        "/grasp",
+        "/rest",
+        "/grasp/object/mesh",
+        "/grasp/object/contact_map",
+        "/grasp/keypoints",
+        "/grasp/top_contacts",
+        "/rest/gripper_cloud",
+        "/rest/keypoints",
+        "/rest/morphology/nodes",
+        "/rest/morphology/edges",
+        "/info/dataset",
+        "/info/morphology",
+        "/info/grasp",
+        "/plots/penetration_mm/max",
+        "/plots/penetration_mm/mean",
+        *(f"/grasp/labels/{k}" for k in keys),
+        *(f"/plots/keypoint_distance_mm/{k}" for k in keys),
         *(f"/grasp/hand/{part(link)}" for link in links),
         *(f"/grasp/hand/{part(link)}/mesh" for link in links if hand.link_meshes[link] is not None),
     }
     assert expected <= set(recording.entities) and recording.blueprints == 1
     assert recording.application_id == dv.APPLICATION_ID
     # one row per grasp of the pair, at its row of grasps/<hand>, on every per-grasp stream
-    for path in ["/grasp/object/contact_map", "/grasp/keypoints", "/info/grasp", *(f"/grasp/labels/{k}" for k in keys),
-                 *(f"/grasp/hand/{part(link)}" for link in links)]:
+    for path in [
+        "/grasp/object/contact_map",
+        "/grasp/keypoints",
+        "/info/grasp",
+        *(f"/grasp/labels/{k}" for k in keys),
+        *(f"/grasp/hand/{part(link)}" for link in links),
+    ]:
         assert [row["grasp"] for row in recording[path].rows] == pair["rows"].tolist(), path
     assert len(pair["rows"]) == 5
 
@@ -172,15 +194,18 @@ def test_cli_saves_and_headless_default(dataset, tmp_path, monkeypatch):
     assert (tmp_path / "small.rrd").is_file() and "no display found" in result.output
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--hand", "shadow"], "unknown hand 'shadow'"),
-    (["--object", "primitive+cube"], "unknown object 'primitive+cube'"),
-    (["--hand", "proc_tri3", "--grasp", "10"], "grasp 10 is out of range, hand 'proc_tri3' has 10 grasps"),
-    (["--hand", "proc_tri3", "--grasp", "0", "--object", "primitive+ball"], "grasp 0 of hand 'proc_tri3' is on 'primitive+can', not 'primitive+ball'"),
-    (["--save", "view.png"], "must end in .rrd"),
-    (["--grasp", "-1"], "--grasp -1: grasp indices start at 0"),
-    (["--port", "0", "--web"], "--port 0: not a usable port"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--hand", "shadow"], "unknown hand 'shadow'"),
+        (["--object", "primitive+cube"], "unknown object 'primitive+cube'"),
+        (["--hand", "proc_tri3", "--grasp", "10"], "grasp 10 is out of range, hand 'proc_tri3' has 10 grasps"),
+        (["--hand", "proc_tri3", "--grasp", "0", "--object", "primitive+ball"], "grasp 0 of hand 'proc_tri3' is on 'primitive+can', not 'primitive+ball'"),
+        (["--save", "view.png"], "must end in .rrd"),
+        (["--grasp", "-1"], "--grasp -1: grasp indices start at 0"),
+        (["--port", "0", "--web"], "--port 0: not a usable port"),
+    ],
+)
 def test_bad_selection_is_one_line_error(dataset, tmp_path, monkeypatch, args, message):
     monkeypatch.chdir(tmp_path)
     result = runner.invoke(app, [str(dataset), "--headless", *args])
@@ -198,9 +223,16 @@ def test_bad_files_are_one_line_errors(tmp_path, monkeypatch):
     (tmp_path / "notes.txt").write_text("hello")
     (tmp_path / "README").write_text("hello")
     (tmp_path / "folder.h5").mkdir()
-    cases = [("missing.h5", "file not found"), ("corrupt.h5", "not a readable HDF5 file"), ("plain.h5", "not a readable HDF5 file"),
-             ("foreign.h5", "not a gmpp dataset"), ("notes.txt", "unknown file type '.txt'"), ("README", "no file extension"),
-             ("folder.h5", "file not found"), (".", "a folder")]
+    cases = [
+        ("missing.h5", "file not found"),
+        ("corrupt.h5", "not a readable HDF5 file"),
+        ("plain.h5", "not a readable HDF5 file"),
+        ("foreign.h5", "not a gmpp dataset"),
+        ("notes.txt", "unknown file type '.txt'"),
+        ("README", "no file extension"),
+        ("folder.h5", "file not found"),
+        (".", "a folder"),
+    ]
     for name, message in cases:
         result = runner.invoke(app, [str(tmp_path / name), "--headless"])
         assert result.exit_code == 2 and message in result.output, (name, result.output)

@@ -21,8 +21,7 @@ from gmpp_data.viz.log_helpers import part
 app = typer.Typer()
 app.command()(view)
 runner = CliRunner()
-RECORDS = [("proc_pinch2", "primitive+box_small"), ("proc_pinch2", "primitive+box_small"),
-           ("proc_tri3", "primitive+ball"), ("proc_pinch2", "primitive+ball")]
+RECORDS = [("proc_pinch2", "primitive+box_small"), ("proc_pinch2", "primitive+box_small"), ("proc_tri3", "primitive+ball"), ("proc_pinch2", "primitive+ball")]
 
 
 @pytest.fixture(scope="module")

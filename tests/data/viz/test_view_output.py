@@ -39,8 +39,9 @@ def _scene(log=None) -> Scene:
         rec.set_time("grasp", sequence=3)
         rec.log("scene/moving", rr.Points3D(POINTS[:5]))
 
-    return Scene("gmpp_test_view", "test scene", rrb.Blueprint(rrb.Spatial3DView(origin="scene")), log or default_log,
-                 "test scene", default_save=Path("test.rrd"))
+    return Scene(
+        "gmpp_test_view", "test scene", rrb.Blueprint(rrb.Spatial3DView(origin="scene")), log or default_log, "test scene", default_save=Path("test.rrd")
+    )
 
 
 def _listening(port: int) -> set[str]:
@@ -116,8 +117,12 @@ def test_spawn_streams_to_a_listening_viewer(tmp_path):
     """A `rerun --save` receiver stands in for the native viewer (no display here): show() connects to it."""
     port = free_port_pair()
     received = tmp_path / "received.rrd"
-    receiver = subprocess.Popen([out.rerun_executable(), "--save", str(received), "--port", str(port), "--bind", "127.0.0.1"],
-                                env=viewer_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    receiver = subprocess.Popen(
+        [out.rerun_executable(), "--save", str(received), "--port", str(port), "--bind", "127.0.0.1"],
+        env=viewer_environment(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 30
         while not _listening(port):

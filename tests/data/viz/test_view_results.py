@@ -27,8 +27,17 @@ view_app.command()(view)
 simulate_app = typer.Typer()
 simulate_app.command()(simulate)
 # short windows (8 + 6 x 6 steps), 20x the push, and a 1.1 cm threshold: the grasp 30 cm off the box fails
-FAST = ["--set", "controller.duration=0.1", "--set", "push.duration=0.05", "--set", "push.force_scale=100000",
-        "--set", "criterion.threshold=0.011", "--fixed-root"]
+FAST = [
+    "--set",
+    "controller.duration=0.1",
+    "--set",
+    "push.duration=0.05",
+    "--set",
+    "push.force_scale=100000",
+    "--set",
+    "criterion.threshold=0.011",
+    "--fixed-root",
+]
 
 
 def _pinch_q(theta: float, offset=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -40,8 +49,12 @@ def _pinch_q(theta: float, offset=(0.0, 0.0, 0.0)) -> np.ndarray:
 def simulated(tmp_path_factory):
     """Three pinch grasps (two on the box, one on a ball), simulated with trajectories."""
     folder = tmp_path_factory.mktemp("sim")
-    grasps = write_multidex(folder / "grasps.pt", [_pinch_q(0.06), _pinch_q(0.06, (0.3, 0, 0)), _pinch_q(0.1)],
-                            ["primitive+box_small", "primitive+box_small", "primitive+small_ball"], ["proc_pinch2"] * 3)
+    grasps = write_multidex(
+        folder / "grasps.pt",
+        [_pinch_q(0.06), _pinch_q(0.06, (0.3, 0, 0)), _pinch_q(0.1)],
+        ["primitive+box_small", "primitive+box_small", "primitive+small_ball"],
+        ["proc_pinch2"] * 3,
+    )
     out = folder / "results.json"
     result = runner.invoke(simulate_app, [str(grasps), *FAST, "--record-trajectories", "--record-every", "4", "--out", str(out)])
     assert result.exit_code == 0, result.output
@@ -97,8 +110,7 @@ def test_push_displacements_and_results_equal_the_json(simulated, replayed):
     for w, direction in enumerate(directions):
         rows = replayed[f"/plots/window_distance_cm/{rv.direction_key(direction)}"].rows
         assert [r["grasp"] for r in rows] == [0, 1, 2]
-        np.testing.assert_allclose([r["Scalars:scalars"][0] for r in rows],
-                                   [100 * g["windows"][w]["distance"] for g in results["grasps"]], rtol=1e-9)
+        np.testing.assert_allclose([r["Scalars:scalars"][0] for r in rows], [100 * g["windows"][w]["distance"] for g in results["grasps"]], rtol=1e-9)
     threshold = replayed["/plots/window_distance_cm/threshold"].rows
     assert [r["Scalars:scalars"][0] for r in threshold] == pytest.approx([1.1] * 3)
     lines = [r["TextLog:text"][0] for r in replayed["/log/grasps"].rows]
