@@ -2,6 +2,8 @@
 ``grasp`` timeline (its values are the rows of ``grasps/{hand}``), plus the hand at rest and its morphology graph.
 
 Everything comes from the file (docs/data-format.md); the hand is posed with FK from its stored URDF text.
+One file for the whole view, as rerun's example viewers are written: reading the file, the blueprint and the
+logging read top to bottom in one place (its length is that of one view, not of several jobs).
 
 Entity layout (constants below; ``<link>`` and ``<k>`` are escaped names, ``<k>`` = ``<slot>_<keypoint name>``):
 

@@ -7,6 +7,9 @@ Poses come from the trajectory file (`--record-trajectories`, docs/simulation.md
 and shows each grasp's start pose, from the grasp file named in the results when it is still there unchanged
 (same sha256); without either, only the numbers.
 
+One file for the whole view, as rerun's example viewers are written: reading the files, the blueprint and the
+logging read top to bottom in one place (its length is that of one view, not of several jobs).
+
 Entity layout (``<link>`` escaped link names, ``<d>`` a push direction as plus_x, minus_x, ...):
 
     scene/object                      Transform3D per state (the object frame; identity at the start)
