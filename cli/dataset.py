@@ -16,6 +16,8 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, TaskProgressColumn, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from gmpp_data.defaults import GRIPPER_POINTS, OBJECT_POINTS
+
 from cli.common import Progress, console, error_console, handles_errors, print_json, split_names
 
 
@@ -29,8 +31,8 @@ def preprocess(
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes."),
     seed: int = typer.Option(0, "--seed", help="Seeds every sample (same seed, same dataset)."),
     rest_pose: str = typer.Option("mid", "--rest-pose", help="mid (paper) or quarter (GeoMatch code)."),
-    object_points: int = typer.Option(2048, "--object-points", help="S_O."),
-    gripper_points: int = typer.Option(1000, "--gripper-points", help="S_G."),
+    object_points: int = typer.Option(OBJECT_POINTS, "--object-points", help="S_O."),
+    gripper_points: int = typer.Option(GRIPPER_POINTS, "--gripper-points", help="S_G."),
     skip_unknown_objects: bool = typer.Option(False, "--skip-unknown-objects", help="Skip (and count) grasps on objects without a mesh instead of failing."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
 ):

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gmpp_data.defaults import GRIPPER_POINTS, OBJECT_POINTS
 from gmpp_data.errors import GmppError
 from gmpp_data.hands import load_hand, rest_pose_cloud
 from gmpp_data.morphology import morphology_graph
@@ -120,8 +121,8 @@ class ExportSettings:
     """
 
     seed: int = 0
-    gripper_points: int = 1000
-    object_points: int = 2048
+    gripper_points: int = GRIPPER_POINTS
+    object_points: int = OBJECT_POINTS
     rest_pose: str = "mid"
 
 

@@ -7,6 +7,7 @@ import json
 from dataclasses import asdict, dataclass
 
 from gmpp_data.contacts import CONTACT_THRESHOLD, PATCH_SIZE
+from gmpp_data.defaults import GRIPPER_POINTS, OBJECT_POINTS
 from gmpp_data.errors import GmppError
 from gmpp_data.morphology import S_M
 
@@ -30,8 +31,8 @@ class PreprocessConfig:
         store_meshes: keep object and link meshes in the file (viewing without the sources).
     """
 
-    object_points: int = 2048
-    gripper_points: int = 1000
+    object_points: int = OBJECT_POINTS
+    gripper_points: int = GRIPPER_POINTS
     knn: int = 8
     patch: int = PATCH_SIZE
     contact_threshold: float = CONTACT_THRESHOLD

@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from gmpp_data.defaults import OBJECT_POINTS
+
 from gmpp_data.geometry.sampling import sample_surface_even
 from gmpp_data.objects.loading import ObjectAsset, as_mesh
 
 
-def object_point_cloud(mesh: trimesh.Trimesh | ObjectAsset, count: int = 2048, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def object_point_cloud(mesh: trimesh.Trimesh | ObjectAsset, count: int = OBJECT_POINTS, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Evenly spread surface points of an object and their normals.
 
     Parameters
