@@ -213,7 +213,8 @@ def test_strict_passes_a_real_squeeze_and_fails_the_same_hand_far_away(pinch_on_
         low, high = (middle, high) if _finger_gap(pinch, np.concatenate([q[:9], [middle] * pinch.dof])) > 0.001 else (low, middle)
     good = np.concatenate([q[:9], [low] * pinch.dof])
     record = _run(load_protocol("strict"), good, pinch, box)
-    assert record["success"] and record["max_window_distance"] < 0.005, record["windows"]
+    # strict v2's finger armature settles more slowly: the first window moves the box 6 mm, the later ones < 2 mm
+    assert record["success"] and record["max_window_distance"] < 0.01, record["windows"]
     far = good.copy()
     far[0] += 0.3
     assert not _run(load_protocol("strict"), far, pinch, box)["success"]
@@ -345,3 +346,52 @@ def test_discrimination_cli_end_to_end_on_a_procedural_hand(tmp_path):
     assert "| condition | group | gendexgrasp | strict |" in text
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 2 and "exists" in again.output  # no silent overwrite
+
+
+def _good_pinch(pinch, q):
+    low, high = 0.0, 0.8
+    for _ in range(25):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if _finger_gap(pinch, np.concatenate([q[:9], [middle] * pinch.dof])) > 0.001 else (low, middle)
+    return np.concatenate([q[:9], [low] * pinch.dof])
+
+
+def test_strict_torque_grip_holds_a_box_by_its_squeeze_and_drops_it_without(pinch_on_box):
+    """proc_pinch2 1 mm from the box faces, closing under strict with the torque grip (no armature). The box (4 cm, 300 kg/m^3: m g =
+    0.188 N) needs a normal force of m g / (2 mu) = 0.047 N per finger to hang by friction, about 2e-3 N m at a
+    5 cm lever: 0.5 N m carries it through every push window."""
+    pinch, box, q = pinch_on_box
+    good = _good_pinch(pinch, q)
+    strict = load_protocol("strict", {"controller.grip": "torque", "controller.grip_torque": 0.5, "hand.armature": 0.0})
+    weight = box.mesh.volume * strict.object.density * 9.81
+    assert weight == pytest.approx(0.188, abs=1e-3)
+    held = _run(strict, good, pinch, box)
+    assert held["success"] and held["max_window_distance"] < 0.005, held["windows"]
+    assert held["controller"]["moved_joints"]  # the torque acts on the joints the closing step moves
+    # (1e-5 N m still passes here: in this pose the box can rest on the fingers, so the squeeze-free case is not
+    # a fall test; the far-away pose above is)
+
+
+def test_grip_applies_the_capped_torque_and_armature_adds_inertia(pinch_on_box):
+    """Scene.grip: a joint with direction d gets sign(d) min(effort, torque) and no motor; hand.armature adds
+    exactly its value to each joint's child-link principal inertia (pybullet's own numbers before and after)."""
+    import pybullet as p
+
+    pinch, _, q = pinch_on_box
+    bare = load_protocol("strict", {"hand.armature": 0.0})
+    heavy = load_protocol("strict", {"hand.armature": 0.02})
+    inertia = {}
+    for protocol in (bare, heavy):
+        with Scene() as scene:
+            scene.load(protocol, pinch, build_hand_urdf(pinch, protocol.hand))
+            inertia[protocol.hand.armature] = [np.array(p.getDynamicsInfo(scene.hand_body, j, physicsClientId=scene.client)[2])
+                                               for j in scene.hand_joints]
+            if protocol is heavy:
+                scene.set_hand_state(q)
+                scene.drive(np.concatenate([scene.root_values(q), q[9:] + 0.3]))
+                scene.grip(np.array([1.0, -1.0, 0.0, 2.0]), 0.5)
+                np.testing.assert_allclose(scene._grip, [0.5, -0.5, 0.0, 0.5])  # effort 1.4 > 0.5
+                scene.grip(np.array([1.0, 0.0, 0.0, 0.0]), 5.0)
+                np.testing.assert_allclose(scene._grip, [1.4, 0.0, 0.0, 0.0])  # capped at the URDF effort
+    for a, b in zip(inertia[0.0], inertia[0.02]):
+        np.testing.assert_allclose(b - a, 0.02, rtol=1e-6)

@@ -102,6 +102,10 @@ class HandSettings:
     self_collision: bool = _field("collide hand links with each other (non-adjacent pairs)")
     clamp_to_limits: bool = _field("clamp the initial joint values into the URDF limits (the limits would "
                                    "push them there anyway)")
+    armature: float = _rule_field(0.0, "kg m^2 added to the inertia of every hand joint's child link (about each of its principal "
+                                  "axes): the rotor inertia a geared finger motor shows at the joint. Bullet's iterative solver "
+                                  "moves a 1e-6 kg m^2 finger's drive toward its effort cap only a little per iteration, "
+                                  "so without it the drives press with a fraction of their effort (diagnosis.md)", low=0.0)
     compliance: bool = _rule_field(False, "drives yield under load like IsaacGym's implicit PD (D qdot = K (target - q) "
                                    "- tau, tau the drive's torque of the previous step: a steady load F moves a joint F/K "
                                    "off its target) instead of holding the target until the effort cap")
@@ -165,6 +169,12 @@ class Controller:
     outer_fraction: float = _rule_field(0.25, "dro: start this fraction of the way to the opening limit", low=0.0)
     inner_fraction: float = _rule_field(0.15, "dro: target this fraction of the way to the closing limit", low=0.0)
     hands: dict = _rule_field({}, "hand name -> HandRule")
+    grip: str = _rule_field("position", "how the closing joints act: 'position' (their drives hold the closing targets, as the "
+                            "reference tests) or 'torque' (the joints the controller moves close under a constant torque "
+                            "sign(target - start) min(effort, grip_torque) from the first step on, as a gripper's effort command; "
+                            "the other joints keep their position drives)", choices=("position", "torque"))
+    grip_torque: float = _rule_field(1.0, "grip 'torque': N m (N for prismatic joints) per closing joint, at most the joint's "
+                                     "effort cap", low=0.0, low_open=True)
     settle: float = _rule_field(0.0, "s after the closing phase without any push (gravity on, when the test has it) before the "
                                 "first window starts: the object may settle into the grasp", low=0.0)
 

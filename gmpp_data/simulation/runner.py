@@ -150,6 +150,8 @@ def simulate_grasp(scene: Scene, protocol: Protocol, q: np.ndarray | None, hand=
             start = clamped
         scene.set_hand_state(q, start)
         scene.drive(np.concatenate([scene.root_values(q), plan.target]))
+        if protocol.controller.grip == "torque":
+            scene.grip(plan.target - plan.start, protocol.controller.grip_torque)
         record["controller"] = {"moved_joints": list(plan.moved), "contact_points": plan.contact_points,
                                 "start": start.tolist(), "target": plan.target.tolist()}
     snapshot(0)

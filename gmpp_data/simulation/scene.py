@@ -397,7 +397,7 @@ class Scene:
         p.setGravity(*world_gravity, physicsClientId=c)
         self.protocol, self.hand, self.hand_files = protocol, hand, hand_files
         self.hand_body = self.object_body = self._constraint = None
-        self._targets = self._weight = self._load = None
+        self._targets = self._weight = self._load = self._grip = None
         if hand is not None:
             self._load_hand(hand, hand_files, protocol)
         if object_files is not None:
@@ -438,6 +438,10 @@ class Scene:
         for link in [-1, *range(p.getNumJoints(body, physicsClientId=c))]:
             p.changeDynamics(body, link, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
                              linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        if protocol.hand.armature > 0:  # a geared motor's rotor inertia, seen at the joint (on its child link)
+            for j in self.hand_joints + [self.joint_index[m.name] for m in hand.mimic_joints]:
+                info = p.getDynamicsInfo(body, j, physicsClientId=c)
+                p.changeDynamics(body, j, localInertiaDiagonal=[d + protocol.hand.armature for d in info[2]], physicsClientId=c)
         effort, velocity = [], []
         for joint in hand.joints:
             effort.append(joint.effort if joint.effort else protocol.hand.default_effort)
@@ -533,13 +537,37 @@ class Scene:
         loop unstable once a link's mass exceeds dt D (gendexgrasp's 10000 kg/m^3 hand at D = 400 ran away to
         the effort caps)."""
         self._targets = np.asarray(targets, dtype=np.float64).copy()
-        self._load = None
+        self._load = self._grip = None
         self._command(self._targets)
+
+    def grip(self, directions: np.ndarray, torque: float) -> None:
+        """Close hand joints (q[9:] order) under a constant effort instead of their position drives: each joint
+        with direction d != 0 gets the torque (force for a prismatic joint) sign(d) min(effort, `torque`), effort
+        the joint's drive cap, re-applied every step until the next `drive`; d = 0 keeps the position drive.
+
+        Bullet solves a position drive as a velocity constraint together with the contacts (PGS), so a blocked
+        finger presses with whatever the unconverged iterations leave it (measured: 5-25 % of its cap at 10
+        iterations; docs/results/discrimination/diagnosis.md). An applied torque enters the dynamics exactly, and
+        a finger at rest against the object presses with it, as a real gripper's grasp (effort) command does. The
+        hand's joint speeds are capped at the drive velocity (pybullet's maxJointVelocity) so that a light finger
+        does not slam into the object."""
+        directions = np.sign(np.asarray(directions, dtype=np.float64))
+        efforts = np.asarray(self._effort[len(self.root_joints):], dtype=np.float64)
+        self._grip = directions * np.minimum(efforts, float(torque))
+        c, body = self.client, self.hand_body
+        for index, value in zip(self.hand_joints, self._grip):
+            if value != 0.0:  # the motor off: only the applied torque acts on this joint
+                p.setJointMotorControl2(body, index, p.VELOCITY_CONTROL, targetVelocity=0.0, force=0.0, physicsClientId=c)
+        if self.protocol.hand.max_velocity:
+            p.changeDynamics(body, -1, maxJointVelocity=float(self.protocol.hand.max_velocity), physicsClientId=c)
 
     def _command(self, targets: np.ndarray) -> None:
         c, settings = self.client, self.protocol.hand
         gain = self.protocol.physics.time_step * settings.stiffness / settings.damping
+        gripped = set() if self._grip is None else {i for i, g in zip(self.hand_joints, self._grip) if g != 0.0}
         for index, target, force, velocity in zip(self.driven_joints(), targets, self._effort, self._max_velocity):
+            if index in gripped:
+                continue
             options = {"maxVelocity": float(velocity)} if velocity else {}
             p.setJointMotorControl2(self.hand_body, index, p.POSITION_CONTROL, targetPosition=float(target),
                                     targetVelocity=0.0, positionGain=gain, velocityGain=1.0, force=float(force),
@@ -597,6 +625,10 @@ class Scene:
             torques = self.drive_torques()
             self._load = torques if self._load is None else self._load + rate * (torques - self._load)
             self._command(self._targets - self._load / settings.stiffness)
+        if self._grip is not None:
+            for index, value in zip(self.hand_joints, self._grip):
+                if value != 0.0:
+                    p.setJointMotorControl2(self.hand_body, index, p.TORQUE_CONTROL, force=float(value), physicsClientId=c)
         linear_factor, angular_factor = self._damping if body is not None else (1.0, 1.0)
         if (linear_factor, angular_factor) != (1.0, 1.0):
             linear, angular = p.getBaseVelocity(body, physicsClientId=c)
