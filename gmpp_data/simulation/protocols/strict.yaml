@@ -4,12 +4,13 @@
 # what made that test pass random grasps (docs/results/discrimination/factors.md). Tuned on training objects
 # only (contactdb cube_medium, cylinder_large, mouse; GenDexGrasp's split). Bump `version` on any change.
 name: strict
-version: 1
+version: 2
 description: >-
   gmpp's strict test (not IsaacGym's): close as gendexgrasp does with the object damped in place, then the
   object's own weight acts, the damping ends, it settles 0.5 s, and pushes of 0.2 x its weight follow along
   +x, -x, +y, -y, +z, -z for 0.833 s each with friction 2 and drives that yield under load; success when every
-  window moves it less than 2 cm and the start pose is at most 5 mm inside the object.
+  window moves it less than 2 cm and the start pose is at most 5 mm inside the object. Each finger joint
+  carries 0.01 kg m^2 of motor inertia, so that its drive presses with its effort (Bullet's solver left it at 0-1 %).
 reference: gmpp (no reference project); derived from GenDexGrasp's IsaacGym force test
 physics:
   time_step: 0.008333333333333333      # as gendexgrasp (PhysX's step there); the contact model is unchanged
@@ -36,6 +37,8 @@ hand:
   self_collision: false                # as the reference ports (overlapping neighbour pieces; docs)
   clamp_to_limits: true
   compliance: true                     # drives yield tau/K under load like IsaacGym's PD, instead of holding rigidly
+  armature: 0.01                       # kg m^2 of rotor inertia at each finger joint (a geared motor's); without it
+                                       # Bullet's 10 PGS iterations leave the drives at 5-25 % of their cap (diagnosis.md)
 object:
   collision: coacd
   coacd_threshold: 0.05
@@ -58,6 +61,8 @@ controller:
   points_per_link: 128
   volume_points: 1024
   normal_mode: gdg_bug
+  grip: position                       # 'torque' (constant closing torque, grip_torque N m) is available; at 0.5 N m with
+                                       # the armature it flung proc_pinch2's 19 g box out and was mixed on the real hands
   settle: 0.5                          # s with the weight on and no push before the first window
   hands:
     shadowhand:
