@@ -213,7 +213,7 @@ def test_strict_passes_a_real_squeeze_and_fails_the_same_hand_far_away(pinch_on_
         low, high = (middle, high) if _finger_gap(pinch, np.concatenate([q[:9], [middle] * pinch.dof])) > 0.001 else (low, middle)
     good = np.concatenate([q[:9], [low] * pinch.dof])
     record = _run(load_protocol("strict"), good, pinch, box)
-    # strict v2's finger armature settles more slowly: the first window moves the box 6 mm, the later ones < 2 mm
+    # the finger armature (strict v2 on) settles more slowly: the first window moved the box 6 mm, the later ones < 2 mm
     assert record["success"] and record["max_window_distance"] < 0.01, record["windows"]
     far = good.copy()
     far[0] += 0.3

@@ -139,3 +139,47 @@ def test_penetration_depth_matches_analytic_box_depth(box):
         expected = float((BOX_HALF - np.abs(points[inside])).min(axis=1).max()) if inside.any() else 0.0
         assert interior.depth(points) == pytest.approx(expected, abs=0.0015)
     np.testing.assert_array_equal(interior.inside(np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0]])), [True, False])
+
+
+def _blocked_finger_torques(pinch, box, q, overrides):
+    """proc_pinch2 at `q` around the welded box, its joints driven 0.3 rad past the closing pose for 1 s under the
+    strict preset with `overrides`: per flexion-0 joint, (applied drive torque, its URDF effort cap, the moment of
+    the box's contact forces on that finger about the joint axis)."""
+    import pybullet as p
+
+    protocol = load_protocol("strict", overrides)
+    with Scene() as scene:
+        scene.load(protocol, pinch, build_hand_urdf(pinch, protocol.hand), build_object_urdf(box, protocol.object), fix_object=True)
+        scene.set_hand_state(q)
+        scene.drive(np.concatenate([scene.root_values(q), q[9:] + 0.3]))
+        for _ in range(protocol.steps(1.0)):
+            scene.step()
+        c, body = scene.client, scene.hand_body
+        torques = dict(zip(pinch.joint_names, scene.drive_torques()[len(scene.root_joints):]))
+        caps = {joint.name: joint.effort for joint in pinch.joints}
+        out = []
+        for name in ("finger0_flex0", "finger1_flex0"):
+            j = scene.joint_index[name]
+            state = p.getLinkState(body, j, computeForwardKinematics=True, physicsClientId=c)
+            axis = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3) @ np.array(p.getJointInfo(body, j, physicsClientId=c)[13])
+            finger = {j} | {k for k in range(p.getNumJoints(body, physicsClientId=c)) if p.getJointInfo(body, k, physicsClientId=c)[16] == j}
+            moment = 0.0
+            for cp in p.getContactPoints(body, scene.object_body, physicsClientId=c):
+                if cp[3] in finger:  # normal and both friction directions: the full force on the hand link
+                    force = cp[9] * np.array(cp[7]) + cp[10] * np.array(cp[11]) + cp[12] * np.array(cp[13])
+                    moment += float(np.dot(np.cross(np.array(cp[5]) - np.array(state[4]), force), axis))
+            out.append((torques[name], caps[name], moment))
+    return out
+
+
+@pytest.mark.parametrize("iterations,at_least,at_most", [(10, 0.0, 0.1), (None, 0.4, 1.0), (200, 0.8, 1.0)])
+def test_strict_blocked_drive_presses_with_its_cap_as_the_solver_converges(pinch, box, good_grasp, iterations, at_least, at_most):
+    """A finger driven into a welded box: its drive's torque (pybullet's applied motor torque) balances the moment
+    of the contact forces on the finger (an independent number), and reaches a fraction of the URDF effort cap
+    that grows with the PGS iterations: at 10 (strict v2) it stays under 10 %, at strict's own setting (None)
+    at least 40 %, at 200 at least 80 % (docs/results/discrimination/tuning.md)."""
+    overrides = {} if iterations is None else {"physics.solver_iterations": iterations}
+    for torque, cap, moment in _blocked_finger_torques(pinch, box, good_grasp, overrides):
+        assert cap == pytest.approx(1.4)  # the procedural gripper's effort
+        assert at_least <= abs(torque) / cap <= at_most + 1e-6, (torque, cap)
+        assert abs(torque + moment) <= 0.05 * cap, (torque, moment)  # the contacts push back with what the drive presses

@@ -29,9 +29,11 @@ VARIANTS = (
     ("gendexgrasp", "gendexgrasp", {}),
     ("gendexgrasp, no object damping", "gendexgrasp", {"object.linear_damping": 0.0, "object.angular_damping": 0.0}),
     ("gendexgrasp, 200 solver iterations", "gendexgrasp", {"physics.solver_iterations": 200}),
-    ("strict v1 (position drives, no armature)", "strict", {"hand.armature": 0.0, "controller.grip": "position"}),
-    ("strict v2 (armature 0.01 kg m^2)", "strict", {}),
-    ("strict v2 + torque grip 0.5 N m", "strict", {"controller.grip": "torque", "controller.grip_torque": 0.5}),
+    ("strict v1 (position drives, no armature)", "strict", {"physics.solver_iterations": 10, "hand.armature": 0.0, "controller.grip": "position"}),
+    ("strict v2 (armature 0.01 kg m^2)", "strict", {"physics.solver_iterations": 10, "hand.armature": 0.01}),
+    ("strict v2 + torque grip 0.5 N m", "strict", {"physics.solver_iterations": 10, "hand.armature": 0.01, "controller.grip": "torque",
+                                                   "controller.grip_torque": 0.5}),
+    ("strict v3 (the preset: 100 solver iterations, armature 0.01)", "strict", {}),
 )
 
 

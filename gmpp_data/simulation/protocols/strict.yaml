@@ -4,17 +4,21 @@
 # what made that test pass random grasps (docs/results/discrimination/factors.md). Tuned on training objects
 # only (contactdb cube_medium, cylinder_large, mouse; GenDexGrasp's split). Bump `version` on any change.
 name: strict
-version: 2
+version: 3
 description: >-
   gmpp's strict test (not IsaacGym's): close as gendexgrasp does with the object damped in place, then the
   object's own weight acts, the damping ends, it settles 0.5 s, and pushes of 0.2 x its weight follow along
   +x, -x, +y, -y, +z, -z for 0.833 s each with friction 2 and drives that yield under load; success when every
   window moves it less than 2 cm and the start pose is at most 5 mm inside the object. Each finger joint
-  carries 0.01 kg m^2 of motor inertia, so that its drive presses with its effort (Bullet's solver left it at 0-1 %).
+  carries 0.01 kg m^2 of motor inertia and the solver runs 100 iterations, so that a blocked finger's drive
+  presses with about half its effort (at 10 iterations and no inertia Bullet's solver left it at 0-1 %).
 reference: gmpp (no reference project); derived from GenDexGrasp's IsaacGym force test
 physics:
   time_step: 0.008333333333333333      # as gendexgrasp (PhysX's step there); the contact model is unchanged
-  solver_iterations: 10                # as gendexgrasp (10, 20, 50 agree there; docs)
+  solver_iterations: 100               # gendexgrasp: 10. A blocked drive's torque grows about linearly with the PGS
+                                       # iterations (proc_pinch2: 5 % of its cap at 10, 50 % at 100, 80-100 % at 200);
+                                       # 100 gave the largest dataset-random gap on the training objects at 2.4 x
+                                       # gendexgrasp's CPU time per grasp (docs/results/discrimination/tuning.md)
   gravity: [0.0, 0.0, -9.81]           # gravity is on: a grasp must carry the object's weight
   friction_combine: average            # mu below is the coefficient of the pair (sqrt(mu) per body in Bullet)
   gravity_bodies: object               # the object's weight only; the hand is gravity-compensated (an arm carries it)
@@ -37,8 +41,10 @@ hand:
   self_collision: false                # as the reference ports (overlapping neighbour pieces; docs)
   clamp_to_limits: true
   compliance: true                     # drives yield tau/K under load like IsaacGym's PD, instead of holding rigidly
-  armature: 0.01                       # kg m^2 of rotor inertia at each finger joint (a geared motor's); without it
-                                       # Bullet's 10 PGS iterations leave the drives at 5-25 % of their cap (diagnosis.md)
+  armature: 0.01                       # kg m^2 of rotor inertia at each finger joint (a geared motor's reflected
+                                       # inertia); without it more iterations barely help (tuning.md): the drives of
+                                       # ~1e-6 kg m^2 finger links stay at 1-5 % of their cap (diagnosis.md). 0.05 and
+                                       # 0.1 pressed no harder on proc_pinch2 and passed no more dataset grasps (tuning.md)
 object:
   collision: coacd
   coacd_threshold: 0.05
@@ -62,7 +68,7 @@ controller:
   volume_points: 1024
   normal_mode: gdg_bug
   grip: position                       # 'torque' (constant closing torque, grip_torque N m) is available; at 0.5 N m with
-                                       # the armature it flung proc_pinch2's 19 g box out and was mixed on the real hands
+                                       # the armature and 200 iterations it passed fewer dataset grasps (tuning.md)
   settle: 0.5                          # s with the weight on and no push before the first window
   hands:
     shadowhand:
