@@ -33,7 +33,7 @@ from gmpp_data.simulation.discrimination import (
 )
 from gmpp_data.simulation.metrics import hand_surface_points
 from gmpp_data.stats import wilson_interval
-from gmpp_models.evaluation.discrimination import cell, discrimination_markdown, gaps
+from gmpp_models.evaluation.discrimination import cell, discrimination_markdown, gaps, object_split
 from gmpp_models.evaluation.tables import csv_rows, markdown_table
 
 EMBEDDED = "gmpp_data/embedded_data/MultiDex"
@@ -395,3 +395,26 @@ def test_grip_applies_the_capped_torque_and_armature_adds_inertia(pinch_on_box):
                 np.testing.assert_allclose(scene._grip, [1.4, 0.0, 0.0, 0.0])  # capped at the URDF effort
     for a, b in zip(inertia[0.0], inertia[0.02]):
         np.testing.assert_allclose(b - a, 0.02, rtol=1e-6)
+
+
+def test_strict_tuning_keys_on_the_simulation_settings_and_tabulates_the_gap(tmp_path):
+    """A variant's rows survive a change of the preset's text or version, not of a setting; the table gives the gap
+    and the CPU ratio against gendexgrasp on the same hand."""
+    from gmpp_models.evaluation.strict_tuning import OBJECTS, markdown, settings_sha256
+
+    strict = load_protocol("strict")
+    from gmpp_data.simulation.protocols import preset_path
+
+    text = preset_path("strict").read_text()
+    reworded = tmp_path / "strict.yaml"
+    reworded.write_text(text.replace(f"version: {strict.version}", f"version: {strict.version + 1}").replace("gmpp's strict test", "gmpp's own strict test"))
+    assert load_protocol(reworded).sha256 != strict.sha256
+    assert settings_sha256(strict) == settings_sha256(load_protocol(reworded))
+    assert settings_sha256(strict) != settings_sha256(load_protocol("strict", {"physics.solver_iterations": 11}))
+    assert all(object_split(name) == "train" for name in OBJECTS)  # never the test objects
+    rows = [{"hand": "h", "variant": "gendexgrasp", "overrides": {}, "count": 8, "dataset": [8, 8], "random_contacts": [4, 8], "cpu_s_per_grasp": 0.25},
+            {"hand": "h", "variant": "strict: 100 iterations, armature 0.01", "overrides": {"physics.solver_iterations": 100}, "count": 8,
+             "dataset": [6, 8], "random_contacts": [2, 8], "cpu_s_per_grasp": 0.5}]
+    text = markdown({"objects": list(OBJECTS), "seed": 0, "rows": rows})
+    assert "| h | strict: 100 iterations, armature 0.01 | physics.solver_iterations=100 | 8 | 6/8 | 2/8 | +50 | 0.50 | 2.0 |" in text
+    assert "| gendexgrasp | 1 | 8/8 (100 %) | 4/8 (50 %) | +50 | 1.0 |" in text
