@@ -134,6 +134,8 @@ def discrimination(
     skip_table: bool = typer.Option(False, "--factors-only", help="Only the factor sweep (with --factors)."),
     workers: int = typer.Option(1, "--workers", min=1, help="Simulation worker processes."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing report files."),
+    merge: bool = typer.Option(False, "--merge", help="Rerun only the --grasps hands and keep the other hands of the existing "
+                               "discrimination.json in --out (same settings and protocols required)."),
 ):
     """Does each protocol tell good grasps from random ones? Dataset, perturbed, random-contact and random-pose grasps
     per hand under every protocol (discrimination.md), and with --factors which protocol factor makes it lenient.
@@ -147,6 +149,7 @@ def discrimination(
         count_grasps,
         discrimination_report,
         factor_report,
+        merge_reports,
         write_discrimination,
     )
 
@@ -161,10 +164,20 @@ def discrimination(
     config = DiscriminationConfig(protocols=tuple(split_names(protocol) or DEFAULT_PROTOCOLS), per_cell=per_cell, seed=seed,
                                   ik_presets=tuple(split_names(ik) or ("gmpp", "geomatch")))
     names = split_names(objects)
+    if merge and skip_table:
+        raise GmppError("--merge needs the table (not --factors-only)")
+    earlier = None
+    if merge:
+        import json as json_module
+
+        try:
+            earlier = json_module.loads((out / "discrimination.json").read_text())
+        except (OSError, ValueError) as error:
+            raise GmppError(f"--merge: cannot read {out / 'discrimination.json'} ({error})") from None
     stems = ([] if skip_table else ["discrimination"]) + (["factors"] if factors else [])
     for stem in stems:
         for suffix in (".md", ".json"):
-            check_output(out / f"{stem}{suffix}", overwrite=overwrite)
+            check_output(out / f"{stem}{suffix}", overwrite=overwrite or (merge and stem == "discrimination"))
     progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.fields[item]}"),
                         console=console)
     written = []
@@ -173,6 +186,8 @@ def discrimination(
             task = progress.add_task("discrimination", total=count_grasps(sources, config), item="")
             report = discrimination_report(sources, assets, config, names, workers, on_stage=lambda s: progress.update(task, item=s),
                                            on_grasp=lambda: progress.update(task, advance=1))
+            if earlier is not None:
+                report = merge_reports(earlier, report)
             written += list(write_discrimination(report, out).values())
         if factors:
             from gmpp_data.simulation.discrimination import FACTORS

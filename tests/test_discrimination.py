@@ -418,3 +418,20 @@ def test_strict_tuning_keys_on_the_simulation_settings_and_tabulates_the_gap(tmp
     text = markdown({"objects": list(OBJECTS), "seed": 0, "rows": rows})
     assert "| h | strict: 100 iterations, armature 0.01 | physics.solver_iterations=100 | 8 | 6/8 | 2/8 | +50 | 0.50 | 2.0 |" in text
     assert "| gendexgrasp | 1 | 8/8 (100 %) | 4/8 (50 %) | +50 | 1.0 |" in text
+
+
+def test_merge_replaces_only_the_rerun_hands_and_refuses_other_settings():
+    from gmpp_data.errors import GmppError
+    from gmpp_models.evaluation.discrimination import REPORT_FORMAT, merge_reports
+
+    def report(hands, sha="a", per_cell=8):
+        return {"format": REPORT_FORMAT, "config": {"per_cell": per_cell}, "protocols": [{"name": "strict", "sha256": sha}],
+                "hands": {h: {"source": f"{h}-{sha}"} for h in hands}, "run": {"seconds": 1.0}}
+
+    merged = merge_reports(report(["x", "y"]), {**report(["y"]), "hands": {"y": {"source": "new"}}})
+    assert list(merged["hands"]) == ["x", "y"] and merged["hands"]["x"] == {"source": "x-a"} and merged["hands"]["y"] == {"source": "new"}
+    assert merged["run"]["hands_rerun"] == ["y"] and merged["run"]["earlier_run"] == {"seconds": 1.0}
+    with pytest.raises(GmppError, match="protocol settings"):
+        merge_reports(report(["x"]), report(["y"], sha="b"))
+    with pytest.raises(GmppError, match="other settings"):
+        merge_reports(report(["x"]), report(["y"], per_cell=4))

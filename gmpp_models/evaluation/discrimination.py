@@ -244,6 +244,21 @@ def discrimination_report(sources: dict[str, Path], assets: Path | None, config:
             "versions": package_versions(), "run": {"seconds": round(time.time() - started, 1)}}
 
 
+def merge_reports(earlier: dict, update: dict) -> dict:
+    """`earlier` with the hands of `update` replaced or added (a rerun of some hands). Both must have the same
+    config and the same protocols (names and sha256): the hands of one table are tested alike."""
+    if earlier.get("format") != REPORT_FORMAT:
+        raise GmppError("the existing report is not a gmpp-discrimination report")
+    if earlier["config"] != update["config"]:
+        raise GmppError(f"the existing report was made with other settings ({earlier['config']}); rerun every hand")
+    if [(p["name"], p["sha256"]) for p in earlier["protocols"]] != [(p["name"], p["sha256"]) for p in update["protocols"]]:
+        raise GmppError("the existing report was made with other protocol settings (sha256); rerun every hand")
+    hands = dict(earlier["hands"])
+    hands.update(update["hands"])
+    return {**update, "hands": hands, "run": {"seconds": update["run"]["seconds"], "hands_rerun": list(update["hands"]),
+                                              "earlier_run": earlier["run"]}}
+
+
 def gaps(rows: list[dict], protocols: list[str]) -> dict:
     """Per protocol: dataset success, the highest random-contact and random-pose success, the gap between the
     dataset and the highest random row (points of success rate), and whether the strict target is met."""
