@@ -183,8 +183,8 @@ def discrimination(
         discrimination_report,
         factor_report,
         merge_reports,
-        write_discrimination,
     )
+    from gmpp_models.evaluation.discrimination_tables import write_discrimination
 
     sources = {}
     for entry in grasps:

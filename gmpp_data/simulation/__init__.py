@@ -37,13 +37,8 @@ from gmpp_data.simulation.metrics import (
     success_rates,
     wrap_angle,
 )
-from gmpp_data.simulation.protocols import (
-    PRESETS,
-    Protocol,
-    list_protocols,
-    load_protocol,
-    parse_override,
-)
+from gmpp_data.simulation.protocol_files import list_protocols, load_protocol, parse_override
+from gmpp_data.simulation.protocols import PRESETS, Protocol
 from gmpp_data.simulation.results import (
     trajectory_path,
     write_results,

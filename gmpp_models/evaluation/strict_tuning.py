@@ -70,14 +70,14 @@ def _conditions(hand: str, source: str, assets: Path, count: int, seed: int):
 def run_variant(hand: str, conditions, protocol, assets: Path, seed: int) -> dict:
     """{dataset: [k, n], random_contacts: [k, n], cpu_s_per_grasp, wall_s}: one worker, in this process."""
     from gmpp_data.simulation.runner import RunSettings, load_hand_files, load_object_files
-    from gmpp_models.evaluation.discrimination import _simulate
+    from gmpp_models.evaluation.discrimination import simulate_conditions
 
     settings = RunSettings(protocol, Path(assets).resolve(), seed)
     load_hand_files(hand, settings)  # the collision files (cached) before the clock starts
     for name in {n for c in conditions for n in c.objects}:
         load_object_files(name, settings)
     cpu, wall = time.process_time(), time.time()
-    records = _simulate(hand, conditions, protocol, assets, seed, 1, None)
+    records = simulate_conditions(hand, conditions, protocol, assets, seed, 1, None)
     cpu, wall = time.process_time() - cpu, time.time() - wall
     n = sum(len(r) for r in records)
     out = {key: [sum(bool(r["success"]) for r in rows), len(rows)] for key, rows in zip(("dataset", "random_contacts"), records)}

@@ -33,7 +33,8 @@ from gmpp_data.simulation.discrimination import (
 )
 from gmpp_data.simulation.metrics import hand_surface_points
 from gmpp_data.stats import wilson_interval
-from gmpp_models.evaluation.discrimination import cell, discrimination_markdown, gaps, object_split
+from gmpp_models.evaluation.discrimination import cell, gaps, object_split
+from gmpp_models.evaluation.discrimination_tables import discrimination_markdown
 from gmpp_models.evaluation.tables import csv_rows, markdown_table
 
 EMBEDDED = "gmpp_data/embedded_data/MultiDex"
@@ -436,7 +437,7 @@ def test_strict_tuning_keys_on_the_simulation_settings_and_tabulates_the_gap(tmp
     from gmpp_models.evaluation.strict_tuning import OBJECTS, markdown, settings_sha256
 
     strict = load_protocol("strict")
-    from gmpp_data.simulation.protocols import preset_path
+    from gmpp_data.simulation.protocol_files import preset_path
 
     text = preset_path("strict").read_text()
     reworded = tmp_path / "strict.yaml"
