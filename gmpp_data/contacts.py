@@ -71,7 +71,7 @@ def contact_map(hand_points: torch.Tensor, object_points: torch.Tensor, object_n
     hand_points : (B, P, 3) posed hand surface points
     object_points, object_normals : (B, S, 3) each grasp's object cloud and unit outward normals
     chunk, grasps : object points and grasps per step, so that the (grasps, P, chunk) temporaries stay in cache
-        (3-4x faster than one pass over everything)
+        (faster than one pass over everything; benchmarks/bench_preprocess.py)
 
     Returns
     -------

@@ -64,7 +64,7 @@ RECIPE = {
     "open_fraction": [0.1, 0.5],
     "pool": 1,
     "max_batches": 4,
-    "physics_seeds": 1,  # single-seed survivors of these hands re-simulate at 92-99 % (docs/synthesis.md)
+    "physics_seeds": 1,  # single-seed survivors of these hands re-simulate well enough (docs/synthesis.md)
     # Per-hand overrides. The hands whose grasps closed in a narrow range from (0.1, 0.5) starts (under or near the
     # 0.15 rad diversity bar) start spread over 0-90 % of each joint's range (docs/synthesis.md).
     "by_hand": {hand: {"open_fraction": [0.0, 0.9]} for hand in WIDE_START_HANDS},

@@ -89,11 +89,11 @@ RECIPE = {
     "hands": list(REALHAND_HANDS),
     "per_object": 12,
     "protocol": "gendexgrasp",
-    "physics_seeds": 2,  # single-seed survivors of Robotiq-3F re-simulated at 87.5 %, two-seed ones at 95 %
+    "physics_seeds": 2,  # single-seed survivors are marginal: they re-simulate worse (docs/synthesis.md, "Real hands")
     "seed": 0,
     "restarts": 32,
-    "iterations": 400,  # 200 halved the geometric passes per try on Barrett and the alarm clock: pairs ran out of batches
-    "open_fraction": [0.1, 0.5],  # the library default: 0-90 % starts drop Robotiq and Shadow under 90 % re-simulation
+    "iterations": 400,  # 200 gave fewer geometric passes per try: pairs ran out of batches (docs/synthesis.md, "Speed")
+    "open_fraction": [0.1, 0.5],  # the library default: wider starts lower Robotiq's and Shadow's re-simulation (docs/synthesis.md)
     "pool": 1,
     "max_batches": 8,
     "give_up": 4,  # a pair that kept nothing in 4 batches (128 tries) is left, with its counts in recipe.json

@@ -41,8 +41,8 @@ class GraspModelConfig:
             (the heads' activations are most of the memory at large batches; costs about a third more head
             compute).
         checkpoint_encoders: recompute the object and gripper graph convolutions in backward instead of
-            storing them (about 5 % more compute; with checkpoint_heads, activation memory no longer grows
-            with the heads).
+            storing them (more compute, less memory; with checkpoint_heads, activation memory no longer grows
+            with the heads; docs/benchmarks/train.md).
         lr, betas, epochs, batch_size, grad_clip_value: the model's training defaults (Adam; gradient
             *value* clipping, None to disable); `batch_size` is the global batch over all processes.
         contact_pos_weight, ar_pos_weight: BCE pos_weight of the contact map (500) and AR heads (200).

@@ -31,7 +31,7 @@ def farthest_point_sampling(points: np.ndarray, count: int, start_index: int | l
     start = np.atleast_1d(np.asarray(start_index, dtype=np.int64))
     if not len(start) <= count <= n or count == 0:
         raise ValueError(f"cannot pick {count} points out of {n} starting from {len(start)}")
-    columns = np.ascontiguousarray(points.T)  # (d, n): per-axis arrays make each step 4x faster than (n, d)
+    columns = np.ascontiguousarray(points.T)  # (d, n): contiguous per-axis arrays make each step faster than (n, d)
     picked = np.empty(count, dtype=np.int64)
     picked[: len(start)] = start
     nearest = np.full(n, np.inf)

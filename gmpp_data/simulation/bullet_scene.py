@@ -255,7 +255,7 @@ class BulletScene:
         the joint's drive cap, re-applied every step until the next `drive`; d = 0 keeps the position drive.
 
         Bullet solves a position drive as a velocity constraint together with the contacts (PGS), so a blocked
-        finger presses with whatever the unconverged iterations leave it (measured: 5-25 % of its cap at 10
+        finger presses with whatever the unconverged iterations leave it (a small part of its cap at 10
         iterations; docs/results/discrimination/diagnosis.md). An applied torque enters the dynamics exactly, and
         a finger at rest against the object presses with it, as a real gripper's grasp (effort) command does. The
         hand's joint speeds are capped at the drive velocity (pybullet's maxJointVelocity) so that a light finger

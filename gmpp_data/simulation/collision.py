@@ -32,8 +32,8 @@ _MESH_SAMPLES = 50000  # surface samples of the mesh they are measured to
 LINK_COACD = {"preprocess_resolution": 30, "mcts_iterations": 50}
 """CoACD settings of hand links (objects keep its defaults, 50 and 150): link meshes are STL triangle soups that
 CoACD remeshes on a voxel grid first, and its tree search over that remeshed surface is where the minutes go. A
-30^3 grid and a third of the search cost about a third of the CPU, with pieces as close to the mesh (measured
-per link in docs/benchmarks/collision.md)."""
+30^3 grid and a third of the search cost a fraction of the CPU, with pieces as close to the mesh (the numbers per
+link: docs/benchmarks/collision.md)."""
 
 
 def thin_hull(piece: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:

@@ -3,8 +3,7 @@
 For each object, batches of `config.restarts` grasps are annealed (optimizer.py) until `per_object` grasps are
 kept or `max_batches` batches were tried. A grasp is kept when its contacts touch the surface, the hand does not
 penetrate the object or itself, and (with a protocol) it passes the physics test under `physics_seeds` seeds:
-a grasp that holds under one seed only is marginal (Robotiq-3F's single-seed survivors passed re-simulation
-87.5 % of the time, its two-seed survivors 95 %). Each object's kept grasps are
+a grasp that holds under one seed only is marginal (it re-simulates worse; docs/synthesis.md, "Real hands"). Each object's kept grasps are
 written to `<out>/<hand>/parts/<object>.npz` as soon as the object is done, so an interrupted run resumes at the
 next object; the MultiDex file `<out>/<hand>/<hand>.pt` is assembled from the parts at the end.
 """

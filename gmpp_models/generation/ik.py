@@ -46,8 +46,8 @@ class IKConfig:
         the demo's grasps penetrated 8.4 mm (the simulator's check), at 30 1.5 mm.
     surface_points: hand surface points tested for penetration during the search over starts ("gmpp").
     refine_points / refine_iterations: the best start of each grasp is then refined against this many points
-        ("gmpp"): 256 points alone miss the deepest ones (6.2 mm at weight 30 in the simulator's check), 1024
-        match it; searching with 256 and refining with 1024 costs little more than 256 alone.
+        ("gmpp"): 256 points alone miss the deepest penetrations that the simulator's check finds, 1024 match it;
+        searching with 256 and refining with 1024 costs little more than 256 alone (docs/generation.md).
     seed: seeds the extra initial poses.
     """
 

@@ -36,8 +36,8 @@ class GeoMatchPPConfig(GraspModelConfig):
         num_heads, ff_dim, num_blocks: DCP's 4 heads, feed-forward 1024, one encoder and one decoder block.
         mask_padding: key-padding masks on padded morphology nodes (A9); False = the paper as written.
         checkpoint_transformers: also recompute the transformers' q, k, v and feed-forward hidden layers in
-            backward (their matrix products run twice): the same outputs and gradients, about 40 % less
-            transformer activation memory, about 20 % more transformer compute in backward.
+            backward (their matrix products run twice): the same outputs and gradients, less transformer
+            activation memory for more transformer compute in backward (docs/benchmarks/train.md).
     """
 
     model_type = "geomatchpp"
