@@ -42,7 +42,7 @@ class GraspModelConfig:
             compute).
         checkpoint_encoders: recompute the object and gripper graph convolutions in backward instead of
             storing them (more compute, less memory; with checkpoint_heads, activation memory no longer grows
-            with the heads; docs/benchmarks/train.md).
+            with the heads; docs/models.md).
         lr, betas, epochs, batch_size, grad_clip_value: the model's training defaults (Adam; gradient
             *value* clipping, None to disable); `batch_size` is the global batch over all processes.
         contact_pos_weight, ar_pos_weight: BCE pos_weight of the contact map (500) and AR heads (200).

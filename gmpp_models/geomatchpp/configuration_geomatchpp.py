@@ -37,7 +37,7 @@ class GeoMatchPPConfig(GraspModelConfig):
         mask_padding: key-padding masks on padded morphology nodes (A9); False = the paper as written.
         checkpoint_transformers: also recompute the transformers' q, k, v and feed-forward hidden layers in
             backward (their matrix products run twice): the same outputs and gradients, less transformer
-            activation memory for more transformer compute in backward (docs/benchmarks/train.md).
+            activation memory for more transformer compute in backward (docs/models.md, "Memory").
     """
 
     model_type = "geomatchpp"

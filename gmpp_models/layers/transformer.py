@@ -240,7 +240,7 @@ class Transformer(nn.Module):
     @property
     def recompute_projections(self) -> bool:
         """Whether q, k, v and the feed-forward's hidden layer are also recomputed in backward (needs `recompute`):
-        the same values for more transformer compute in backward and less of its memory (docs/benchmarks/train.md)."""
+        the same values for more transformer compute in backward and less of its memory (docs/models.md, "Memory")."""
         return all(m.recompute_projections for m in self.modules() if isinstance(m, Attention))
 
     @recompute_projections.setter
