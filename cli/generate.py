@@ -124,7 +124,7 @@ def generate(
 
 
 @handles_errors
-def evaluate(
+def eval_command(
     model: Optional[List[str]] = typer.Option(
         None,
         "--model",

@@ -25,7 +25,7 @@ app.command("rebuild")(rebuild.rebuild)
 app.command("train")(train.train)
 app.add_typer(zoo.app, name="zoo")
 app.command("generate")(generate.generate)
-app.command("eval")(generate.evaluate)
+app.command("eval")(generate.eval_command)
 app.command("view")(view.view)
 app.add_typer(experiment.app, name="experiment")
 

@@ -121,13 +121,13 @@ def optimise(
     contacts = torch.randint(candidates, (config.restarts, config.contacts), generator=generator)
     centre = torch.tensor(mesh.centroid, dtype=torch.float32)
 
-    def evaluate(q_value, contact_value):
+    def energy_and_gradient(q_value, contact_value):
         q_value = q_value.detach().requires_grad_(True)
         terms = grasp_energy(geometry, sdf, q_value, contact_value, config.weights, centre)
         (gradient,) = torch.autograd.grad(terms["total"].sum(), q_value)
         return {k: v.detach() for k, v in terms.items()}, gradient
 
-    energy, gradient = evaluate(q, contacts)
+    energy, gradient = energy_and_gradient(q, contacts)
     square = torch.zeros_like(q)
     accepted = 0
     for step in range(config.iterations):
@@ -139,7 +139,7 @@ def optimise(
         proposal = torch.cat([proposal[:, :9], torch.clamp(proposal[:, 9:], geometry.lower, geometry.upper)], dim=1)
         switch = torch.rand(contacts.shape, generator=generator) < config.switch_probability
         proposed_contacts = torch.where(switch, torch.randint(candidates, contacts.shape, generator=generator), contacts)
-        new_energy, new_gradient = evaluate(proposal, proposed_contacts)
+        new_energy, new_gradient = energy_and_gradient(proposal, proposed_contacts)
         accept = torch.rand(config.restarts, generator=generator) < torch.exp((energy["total"] - new_energy["total"]) / temperature)
         accepted += int(accept.sum())
         q = torch.where(accept[:, None], proposal, q)
