@@ -128,6 +128,19 @@ class Progress(rich.progress.Progress):
 _claimed: list[contextlib.ExitStack] = []
 
 
+def task_columns(field: str) -> tuple:
+    """The columns of a per-task progress bar: description, bar, count, elapsed and remaining time, then the task's
+    own text field `field` (e.g. a status or the current epoch's metrics)."""
+    return (
+        rich.progress.TextColumn("{task.description}"),
+        rich.progress.BarColumn(),
+        rich.progress.MofNCompleteColumn(),
+        rich.progress.TimeElapsedColumn(),
+        rich.progress.TimeRemainingColumn(),
+        rich.progress.TextColumn("{task.fields[%s]}" % field),
+    )
+
+
 def claim_output(path, overwrite: bool = False, resumable: bool = False):
     """Check and lock the command's output `path` for the rest of the command, before any work: the one writer
     policy of gmpp_data.outputs.prepare_output (unwritable folder, existing output without --overwrite, or

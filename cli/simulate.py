@@ -15,16 +15,9 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
 from rich.table import Table
 
-from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, error_console, handles_errors, print_json
+from cli.common import OVERWRITE_HELP, RAY_HELP, Progress, claim_output, console, error_console, handles_errors, print_json, task_columns
 
 
 @handles_errors
@@ -82,14 +75,7 @@ def simulate(
     if fixed_root:
         changes["hand.root"] = "fixed"  # recorded with the protocol's parameters like any override
     settings = load_protocol(protocol, changes)
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        TextColumn("{task.fields[status]}"),
-    )
+    columns = task_columns("status")
     tasks = {}
     succeeded = [0, 0]
     with Progress(*columns, console=error_console if json else console, transient=json) as progress:

@@ -21,10 +21,9 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.common import Progress, claim_output, console, error_console, handles_errors
+from cli.common import Progress, claim_output, console, error_console, handles_errors, task_columns
 from gmpp_data.errors import GmppError
 
 
@@ -109,14 +108,7 @@ def train(
     main_process = int(os.environ.get("RANK", "0")) == 0
     if main_process:  # one lock per run, taken by rank 0 (the run itself refuses a finished run without --resume)
         claim_output(out, resumable=True)
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        TextColumn("{task.fields[info]}"),
-    )
+    columns = task_columns("info")
     progress = Progress(*columns, console=console, disable=not main_process)
     tasks: dict = {}
     last_epoch = {"done": None}
