@@ -66,9 +66,9 @@ def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
     q, names = grasps_of(hand, assets, count)
     index = np.array([OBJECTS.index(n) for n in names])
     from gmpp_data.contacts import keypoint_contacts
-    from gmpp_data.dataset import build
+    from gmpp_data.dataset import chunks
 
-    state = build._WORKER
+    state = chunks._WORKER
     entry = state["hands"][hand.name]
     torch.set_num_threads(1)
 
