@@ -103,8 +103,14 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
     return {"out": str(out), "hands": {e.hand.name: len(e.q) for e in grasps}, "objects": len(object_names), "grasps": total, "resumed_rows": done, **report}
 
 
+# Fewer objects than this are sampled in this process even with workers: a spawned worker's start-up (an
+# interpreter importing torch, seconds) costs more than a few objects' clouds (docs/benchmarks/preprocess.md).
+OBJECT_POOL_MIN = 16
+
+
 def _load_objects(names: list[str], assets: Path | None, config: PreprocessConfig, workers: int) -> list[ObjectData]:
-    if workers <= 1 or len(names) <= 1:
+    """Each object's cloud, normals and kNN graph, over `workers` processes when there are enough objects."""
+    if workers <= 1 or len(names) < OBJECT_POOL_MIN:
         return [object_data(name, assets, config) for name in names]
     context = multiprocessing.get_context("spawn")
     initializer, initargs = worker_initializer()

@@ -149,7 +149,13 @@ def test_interrupt_and_resume_equals_an_uninterrupted_run(small_source, small_da
 
 
 @pytest.mark.slow
-def test_two_workers_equal_one(small_source, small_dataset, tmp_path):
+@pytest.mark.parametrize("object_pool", [False, True])
+def test_two_workers_equal_one(small_source, small_dataset, tmp_path, monkeypatch, object_pool):
+    """Two workers write the same file as one, with the objects sampled here (few objects) or in the pool."""
+    from gmpp_data.dataset import build
+
+    if object_pool:
+        monkeypatch.setattr(build, "OBJECT_POOL_MIN", 1)
     out = tmp_path / "two.h5"
     preprocess(small_source, out, config=SMALL, workers=2)
     assert_same_datasets(small_dataset, out)
