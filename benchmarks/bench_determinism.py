@@ -9,6 +9,7 @@ first run's. Another CPU is imitated on this one by forcing torch onto its plain
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -43,6 +44,7 @@ def _read(folder: Path) -> tuple[np.ndarray, list[dict]]:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()  # no options; --help says what it does
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
         from gmpp_models.experiments.demo import demo_dataset

@@ -20,6 +20,8 @@ def test_every_benchmark_is_listed():
 
 @pytest.mark.parametrize("script", SCRIPTS)
 def test_benchmark_starts(script):
-    run = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / script), "--help"], capture_output=True, text=True, timeout=300, cwd=REPO_ROOT)
+    run = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "benchmarks" / script), "--help"], capture_output=True, text=True, timeout=60, cwd=REPO_ROOT
+    )  # a script that ignored --help would run for minutes
     assert run.returncode == 0, run.stderr[-2000:]
     assert "usage" in run.stdout.lower()
