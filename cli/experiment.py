@@ -183,6 +183,7 @@ def discrimination(
         discrimination_report,
         factor_report,
         merge_reports,
+        read_report,
     )
     from gmpp_models.evaluation.discrimination_tables import write_discrimination
 
@@ -200,14 +201,7 @@ def discrimination(
     names = split_names(objects)
     if merge and skip_table:
         raise GmppError("--merge needs the table (not --factors-only)")
-    earlier = None
-    if merge:
-        import json as json_module
-
-        try:
-            earlier = json_module.loads((out / "discrimination.json").read_text())
-        except (OSError, ValueError) as error:
-            raise GmppError(f"--merge: cannot read {out / 'discrimination.json'} ({error})") from None
+    earlier = read_report(out / "discrimination.json") if merge else None
     stems = ([] if skip_table else ["discrimination"]) + (["factors"] if factors else [])
     for stem in stems:
         for suffix in (".md", ".json"):

@@ -19,6 +19,7 @@ inputs and seed give the same report (apart from `run`).
 
 from __future__ import annotations
 
+import json
 import math
 import time
 import zlib
@@ -29,7 +30,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gmpp_data.dataset.splits import GENDEXGRASP_UNSEEN_OBJECTS
-from gmpp_data.errors import GmppError
+from gmpp_data.errors import GmppError, first_line
 from gmpp_data.simulation.protocols import plain_data
 from gmpp_data.simulation.discrimination import (
     FACTORS,
@@ -280,6 +281,14 @@ def discrimination_report(
         "versions": package_versions(),
         "run": {"seconds": round(time.time() - started, 1)},
     }
+
+
+def read_report(path: Path) -> dict:
+    """An earlier discrimination.json (for `merge_reports`); one-line error when it cannot be read."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise GmppError(f"--merge: cannot read {path} ({first_line(error)})") from None
 
 
 def merge_reports(earlier: dict, update: dict) -> dict:
