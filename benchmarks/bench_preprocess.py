@@ -31,7 +31,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from report import interleaved, median, spread, write_report  # noqa: E402
 
 from gmpp_data.dataset.build import PreprocessConfig, preprocess  # noqa: E402
-from gmpp_data.dataset.chunks import ChunkTask, _compute_chunk, _init_worker, worker_hand  # noqa: E402
+from gmpp_data.dataset.chunks import _compute_chunk, chunk_tasks  # noqa: E402
 from gmpp_data.dataset.features import hand_data, object_data  # noqa: E402
 from gmpp_data.hands import load_hand  # noqa: E402
 from gmpp_data.hands.poses import poses_near_surface  # noqa: E402
@@ -62,26 +62,31 @@ def per_grasp_times(hand, assets, count: int, repeats: int) -> dict:
     config = PreprocessConfig()
     data = hand_data(hand, config)
     objects = [object_data(o, assets, config) for o in OBJECTS]
-    _init_worker({hand.name: worker_hand(data)}, [(o.points, o.normals) for o in objects], config)
     q, names = grasps_of(hand, assets, count)
     index = np.array([OBJECTS.index(n) for n in names])
+    clouds = [(o.points, o.normals) for o in objects]
     from gmpp_data.contacts import keypoint_contacts
-    from gmpp_data.dataset import chunks
+    from gmpp_data.dataset.chunks import _hand
 
-    state = chunks._WORKER
-    entry = state["hands"][hand.name]
+    task = chunk_tasks(data, q, index, 0, clouds, PreprocessConfig(chunk=count))[0]
+    entry = _hand(task)
+    object_points = torch.as_tensor(np.stack([o.points for o in objects]))
     torch.set_num_threads(1)
 
     def labels(rows):
         with torch.no_grad():
             keypoints = entry["kinematics"].transform_points(torch.as_tensor(q[rows]), entry["keypoint_link"], entry["keypoint_local"])
-            keypoint_contacts(keypoints, state["object_points"][torch.as_tensor(index[rows])])
+            keypoint_contacts(keypoints, object_points[torch.as_tensor(index[rows])])
 
+    def one(i):
+        return chunk_tasks(data, q[i : i + 1], index[i : i + 1], 0, clouds, config)[0]
+
+    singles = [one(i) for i in range(count)]
     functions = {
         "labels batched": lambda: labels(slice(0, count)),
         "labels loop": lambda: [labels(slice(i, i + 1)) for i in range(count)],
-        "full batched": lambda: _compute_chunk(ChunkTask(hand.name, 0, q, index)),
-        "full loop": lambda: [_compute_chunk(ChunkTask(hand.name, i, q[i : i + 1], index[i : i + 1])) for i in range(count)],
+        "full batched": lambda: _compute_chunk(task),
+        "full loop": lambda: [_compute_chunk(single) for single in singles],
     }
     return interleaved(functions, repeats=repeats, warmup=1)
 

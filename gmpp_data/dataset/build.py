@@ -10,21 +10,19 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing
 import os
 from pathlib import Path
 from typing import Callable, Iterable
 
 
 import gmpp_data
-from gmpp_data.dataset.chunks import ChunkTask, run_chunks, worker_hand
+from gmpp_data.dataset.chunks import chunk_tasks, run_chunks, start_pool
 from gmpp_data.dataset.config import PreprocessConfig
 from gmpp_data.dataset.features import ObjectData, hand_data, object_data
 from gmpp_data.dataset.inputs import HandGrasps, find_grasp_files, read_grasps
 from gmpp_data.dataset.splits import build_splits
 from gmpp_data.dataset.writer import open_partial, write_static, write_strings
 from gmpp_data.outputs import prepare_output
-from gmpp_data.parallel import worker_initializer
 from gmpp_data.paths import sha256_file
 from gmpp_data.versions import package_version
 
@@ -50,10 +48,15 @@ def preprocess(
     """
     out = Path(out)
     with prepare_output(out, overwrite=overwrite):  # checked and locked: the .partial beside it is ours alone
-        return _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unknown_objects, on_start, on_chunk)
+        pool = start_pool(workers)  # first: its workers start up (import torch) while this process reads the inputs
+        try:
+            return _preprocess(multidex, out, assets, hands, objects, config, pool, skip_unknown_objects, on_start, on_chunk)
+        finally:
+            if pool is not None:
+                pool.terminate()
 
 
-def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unknown_objects, on_start, on_chunk) -> dict:
+def _preprocess(multidex, out, assets, hands, objects, config, pool, skip_unknown_objects, on_start, on_chunk) -> dict:
     files = find_grasp_files(multidex, hands)
     grasps, report = read_grasps(files, assets, hands, objects, skip_unknown_objects)
     object_names = sorted({name for entry in grasps for name in entry.object_names})
@@ -61,7 +64,7 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
     partial = out.with_name(out.name + ".partial")
     file = open_partial(partial, fingerprint)
     try:
-        objects_data = _load_objects(object_names, assets, config, workers) if "object_names" not in file else None
+        objects_data = _load_objects(object_names, assets, config, pool) if "object_names" not in file else None
         hands_data = [hand_data(entry.hand, config) for entry in grasps]
         if objects_data is not None:
             write_static(file, objects_data, hands_data, grasps, config)
@@ -73,15 +76,11 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
             group = file[f"grasps/{hand.name}"]
             rows_done = int(group.attrs["rows_done"])
             done += rows_done
-            object_index = group["object_index"][...]
-            for start in range(rows_done, len(entry.q), config.chunk):
-                stop = min(start + config.chunk, len(entry.q))
-                tasks.append(ChunkTask(hand.name, start, entry.q[start:stop], object_index[start:stop]))
+            tasks += chunk_tasks(hand, entry.q, group["object_index"][...], rows_done, object_clouds, config)
         total = sum(len(entry.q) for entry in grasps)
         if on_start:
             on_start(total, done)
-        worker_hands = {h.name: worker_hand(h) for h in hands_data}
-        for task, result in run_chunks(tasks, worker_hands, object_clouds, config, workers):
+        for task, result in run_chunks(tasks, pool):
             group = file[f"grasps/{task.hand}"]
             stop = task.start + len(task.q)
             for key, value in result.items():
@@ -103,19 +102,17 @@ def _preprocess(multidex, out, assets, hands, objects, config, workers, skip_unk
     return {"out": str(out), "hands": {e.hand.name: len(e.q) for e in grasps}, "objects": len(object_names), "grasps": total, "resumed_rows": done, **report}
 
 
-# Fewer objects than this are sampled in this process even with workers: a spawned worker's start-up (an
-# interpreter importing torch, seconds) costs more than a few objects' clouds (docs/benchmarks/preprocess.md).
+# Fewer objects than this are sampled in this process even with workers: sending a task to a worker that is still
+# starting up (an interpreter importing torch, seconds) costs more than a few objects' clouds
+# (docs/benchmarks/preprocess.md).
 OBJECT_POOL_MIN = 16
 
 
-def _load_objects(names: list[str], assets: Path | None, config: PreprocessConfig, workers: int) -> list[ObjectData]:
-    """Each object's cloud, normals and kNN graph, over `workers` processes when there are enough objects."""
-    if workers <= 1 or len(names) < OBJECT_POOL_MIN:
+def _load_objects(names: list[str], assets: Path | None, config: PreprocessConfig, pool) -> list[ObjectData]:
+    """Each object's cloud, normals and kNN graph, over the pool's workers when there are enough objects."""
+    if pool is None or len(names) < OBJECT_POOL_MIN:
         return [object_data(name, assets, config) for name in names]
-    context = multiprocessing.get_context("spawn")
-    initializer, initargs = worker_initializer()
-    with context.Pool(workers, initializer=initializer, initargs=initargs) as pool:
-        return pool.starmap(object_data, [(name, assets, config) for name in names])
+    return pool.starmap(object_data, [(name, assets, config) for name in names])
 
 
 def _fingerprint(files: list[Path], grasps: list[HandGrasps], object_names: list[str], config: PreprocessConfig) -> str:

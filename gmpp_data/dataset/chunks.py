@@ -20,24 +20,40 @@ from gmpp_data.parallel import worker_initializer
 
 @dataclass
 class ChunkTask:
+    """One chunk of one hand's grasps, with what a worker needs that has not seen this hand or these objects: the
+    pool starts before the data is read (its workers import torch meanwhile), so the data travels with the tasks.
+    Only this chunk's objects come along; a worker keeps what it has built (kinematics, k-d trees) for later chunks."""
+
     hand: str
     start: int
     q: np.ndarray  # (C, Q) float32
-    object_index: np.ndarray  # (C,)
+    object_index: np.ndarray  # (C,) indices into the run's object list
+    hand_entry: dict  # worker_hand(...)
+    objects: dict[int, tuple[np.ndarray, np.ndarray]]  # this chunk's objects: index -> (points, normals)
+    config: PreprocessConfig
 
 
-_WORKER: dict = {}
+def chunk_tasks(hand: HandData, q: np.ndarray, object_index: np.ndarray, first: int, clouds: list, config: PreprocessConfig) -> list[ChunkTask]:
+    """Tasks of `config.chunk` rows for the grasps q[first:] of one hand; clouds[i] = (points, normals) of object i."""
+    entry = worker_hand(hand)
+    tasks = []
+    for start in range(first, len(q), config.chunk):
+        rows = slice(start, min(start + config.chunk, len(q)))
+        objects = {int(i): clouds[i] for i in np.unique(object_index[rows])}
+        tasks.append(ChunkTask(hand.name, start, q[rows], object_index[rows], entry, objects, config))
+    return tasks
 
 
-def _init_worker(hands: dict[str, dict], objects: list[tuple[np.ndarray, np.ndarray]], config: PreprocessConfig) -> None:
-    """Per-process state: kinematic chains (from URDF text, no meshes), object clouds, k-d trees."""
-    torch.set_num_threads(1)
-    _WORKER["config"] = config
-    _WORKER["hands"] = {name: dict(entry, kinematics=HandKinematics(entry["urdf_text"], entry["link_names"])) for name, entry in hands.items()}
-    _WORKER["object_points"] = torch.as_tensor(np.stack([p for p, _ in objects]))
-    _WORKER["object_normals"] = torch.as_tensor(np.stack([n for _, n in objects]))
-    _WORKER["objects"] = objects
-    _WORKER["trees"] = {}
+_WORKER: dict = {"kinematics": {}, "trees": {}}  # this process's cache, across chunks (and runs)
+
+
+def _hand(task: ChunkTask) -> dict:
+    """The task's hand with its kinematic chain (from URDF text, no meshes), the chain built once per process."""
+    entry = task.hand_entry
+    key = (entry["urdf_text"], tuple(entry["link_names"]))
+    if key not in _WORKER["kinematics"]:
+        _WORKER["kinematics"][key] = HandKinematics(entry["urdf_text"], entry["link_names"])
+    return dict(entry, kinematics=_WORKER["kinematics"][key])
 
 
 def _compute_chunk(task: ChunkTask) -> tuple[ChunkTask, dict[str, np.ndarray]]:
@@ -45,22 +61,27 @@ def _compute_chunk(task: ChunkTask) -> tuple[ChunkTask, dict[str, np.ndarray]]:
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # same arithmetic in the main process and in workers
     try:
-        config, hand = _WORKER["config"], _WORKER["hands"][task.hand]
+        config, hand = task.config, _hand(task)
+        used = sorted(task.objects)
+        local = np.searchsorted(used, task.object_index)  # the chunk's object index -> row of its stacked objects
         with torch.no_grad():
             q = torch.as_tensor(task.q)
             keypoints = hand["kinematics"].transform_points(q, hand["keypoint_link"], hand["keypoint_local"])
             surface = hand["kinematics"].transform_points(q, hand["link_index"], hand["points_local"])
-            index = torch.as_tensor(task.object_index.astype(np.int64))
-            points, normals = _WORKER["object_points"][index], _WORKER["object_normals"][index]
+            index = torch.as_tensor(local.astype(np.int64))
+            points = torch.as_tensor(np.stack([task.objects[i][0] for i in used]))[index]
+            normals = torch.as_tensor(np.stack([task.objects[i][1] for i in used]))[index]
             labels = keypoint_contacts(keypoints, points, patch=config.patch, threshold=config.contact_threshold)
             soft = contact_map(surface, points, normals)
         depth_max = np.zeros(len(task.q), np.float32)
         depth_mean = np.zeros(len(task.q), np.float32)
-        for obj in np.unique(task.object_index):
+        for obj in used:
             rows = np.flatnonzero(task.object_index == obj)
-            object_points, object_normals = _WORKER["objects"][obj]
-            tree = _WORKER["trees"].setdefault(int(obj), cKDTree(object_points.astype(np.float64)))
-            deepest, mean = penetration(surface[rows].numpy(), object_points.astype(np.float64), object_normals.astype(np.float64), tree)
+            object_points, object_normals = (a.astype(np.float64) for a in task.objects[obj])
+            tree = _WORKER["trees"].get(obj)
+            if tree is None or not np.array_equal(tree.data, object_points):  # a new run in this process: new objects
+                tree = _WORKER["trees"][obj] = cKDTree(object_points)
+            deepest, mean = penetration(surface[rows].numpy(), object_points, object_normals, tree)
             depth_max[rows], depth_mean[rows] = deepest, mean
         result = {
             "keypoints": keypoints.numpy().astype(np.float32),
@@ -89,18 +110,18 @@ def worker_hand(hand: HandData) -> dict:
     }
 
 
-def run_chunks(tasks: list[ChunkTask], hands: dict, objects: list, config: PreprocessConfig, workers: int):
-    """Computed chunks in task order, in this process or in `workers` spawned processes."""
-    if workers <= 1 or len(tasks) <= 1:
-        _init_worker(hands, objects, config)
-        threads = torch.get_num_threads()
-        try:
-            for task in tasks:
-                yield _compute_chunk(task)
-        finally:
-            torch.set_num_threads(threads)
+def start_pool(workers: int):
+    """A pool of `workers` spawned processes, or None for one worker. Started before the inputs are read, so that
+    its workers import torch while this process reads; they end with this process."""
+    if workers <= 1:
+        return None
+    initializer, initargs = worker_initializer()
+    return multiprocessing.get_context("spawn").Pool(workers, initializer=initializer, initargs=initargs)
+
+
+def run_chunks(tasks: list[ChunkTask], pool=None):
+    """Computed chunks in task order, in `pool` (start_pool) or in this process when there is none."""
+    if pool is None or len(tasks) <= 1:
+        yield from map(_compute_chunk, tasks)
         return
-    context = multiprocessing.get_context("spawn")
-    initializer, initargs = worker_initializer(_init_worker, (hands, objects, config))  # workers end with this process
-    with context.Pool(workers, initializer=initializer, initargs=initargs) as pool:
-        yield from pool.imap(_compute_chunk, tasks)
+    yield from pool.imap(_compute_chunk, tasks)
