@@ -24,7 +24,11 @@ from gmpp_data.paths import atomic_write
 from gmpp_data.simulation.bullet_scene import BulletScene, p
 
 OBJECTS = ("contactdb+cube_medium", "contactdb+cylinder_large", "contactdb+mouse")
-SOURCES = {"ezgripper": "gmpp_data/realhand_data/MultiDex/ezgripper", "barrett": "docs/results/discrimination/grasps/barrett.pt"}
+SOURCES = {
+    "ezgripper": "gmpp_data/realhand_data/MultiDex/ezgripper",
+    "barrett": "docs/results/discrimination/grasps/barrett.pt",
+    "shadowhand": "docs/results/discrimination/grasps/shadowhand.pt",
+}
 VARIANTS = (
     ("gendexgrasp", "gendexgrasp", {}),
     ("gendexgrasp, no object damping", "gendexgrasp", {"object.linear_damping": 0.0, "object.angular_damping": 0.0}),

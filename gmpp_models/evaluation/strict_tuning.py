@@ -43,6 +43,32 @@ VARIANTS = (
         {"physics.solver_iterations": 200, "hand.armature": 0.01, "controller.grip": "torque", "controller.grip_torque": 0.5},
     ),
 )
+# The preset with one of its factors put back to gendexgrasp's value: which strict factor fails the dataset's grasps
+REVERTED = (
+    ("strict, penetration not rejected", "strict", {"penetration.reject": False}),
+    ("strict, gravity off", "strict", {"physics.gravity": [0.0, 0.0, 0.0]}),
+    ("strict, friction 10", "strict", {"hand.friction": 10.0, "object.friction": 10.0}),
+    ("strict, object density 10000", "strict", {"object.density": 10000.0}),
+    ("strict, object damped in the test", "strict", {"object.damping_during": "all"}),
+    ("strict, rigid drives (no compliance)", "strict", {"hand.compliance": False}),
+    ("strict, no pushes (weight only)", "strict", {"push.force_scale": 0.0}),
+)
+# The closing: the light object is pushed away by fingers that sweep into it (Shadow: 40-70 mm during the closing)
+CLOSING = (
+    ("strict, object held while closing (damping 120 /s)", "strict", {"object.linear_damping": 120.0, "object.angular_damping": 120.0}),
+    ("strict, closing step 1 rad", "strict", {"controller.step": 1.0}),
+    (
+        "strict, object held while closing, closing step 1 rad",
+        "strict",
+        {"object.linear_damping": 120.0, "object.angular_damping": 120.0, "controller.step": 1.0},
+    ),
+    (
+        "strict, object held while closing, 50 iterations",
+        "strict",
+        {"object.linear_damping": 120.0, "object.angular_damping": 120.0, "physics.solver_iterations": 50},
+    ),
+)
+VARIANTS = VARIANTS + REVERTED + CLOSING
 
 
 def hand_sources(report: Path = REPORT) -> dict[str, str]:
