@@ -34,6 +34,7 @@ from bench_train import DenseGeoMatch, reference_batch  # noqa: E402  (the refer
 from report import interleaved, median, spread, write_report  # noqa: E402
 
 from gmpp_data.hands import load_hand  # noqa: E402
+from gmpp_data.stats import wilson_interval  # noqa: E402
 from gmpp_data.hands.poses import random_poses  # noqa: E402
 from gmpp_models import create_model  # noqa: E402
 from gmpp_models.defaults import GRIPPER_POINTS, OBJECT_POINTS  # noqa: E402
@@ -79,7 +80,7 @@ def time_ik(hand, grasps: int, scipy_grasps: int, seed: int, repeats: int) -> di
     rows = {
         preset: {
             "times": [t / grasps for t in times[preset]],
-            "under_2mm": float(np.mean(results[preset].rms < 0.002)),
+            "under_2mm": results[preset].rms < 0.002,
             "median_mm": float(np.median(results[preset].rms) * 1000),
         }
         for preset in times
@@ -91,8 +92,14 @@ def time_ik(hand, grasps: int, scipy_grasps: int, seed: int, repeats: int) -> di
         _, rms = scipy_ik(hand, targets[i], start)
         seconds.append(time.perf_counter() - started)
         errors.append(rms)
-    rows["scipy (reference)"] = {"times": seconds, "under_2mm": float(np.mean(np.array(errors) < 0.002)), "median_mm": float(np.median(errors) * 1000)}
+    rows["scipy (reference)"] = {"times": seconds, "under_2mm": np.array(errors) < 0.002, "median_mm": float(np.median(errors) * 1000)}
     return rows
+
+
+def share(flags: np.ndarray) -> str:
+    """'97.5 % [94.3, 98.9] of 200': the share of True with its 95 % Wilson interval."""
+    low, high = wilson_interval(int(np.sum(flags)), len(flags))
+    return f"{100 * np.mean(flags):.1f} % [{100 * low:.1f}, {100 * high:.1f}] of {len(flags)}"
 
 
 def time_contacts(hand_name: str, object_name: str, assets, repeats: int) -> dict:
@@ -124,45 +131,47 @@ def time_contacts(hand_name: str, object_name: str, assets, repeats: int) -> dic
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--grasps", type=int, default=40, help="IK grasps per hand (one batch)")
+    parser.add_argument("--grasps", type=int, default=200, help="IK targets per hand (one batch): the < 2 mm share of 40 is +-7 points")
     parser.add_argument("--scipy-grasps", type=int, default=3, help="grasps the scipy baseline solves per hand (slow; at least 3)")
     parser.add_argument("--repeats", type=int, default=3, help="timed rounds after a warm-up")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--hands", nargs="*", help="hands (default: EZGripper, Barrett, Shadow with GMPP_ASSETS, else three procedural ones)")
+    parser.add_argument("--stages", nargs="*", choices=("ik", "contacts"), default=["ik", "contacts"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     assets = os.environ.get("GMPP_ASSETS")
-    hands = ("ezgripper", "barrett", "shadowhand") if assets else ("proc_pinch2", "proc_tri3", "proc_penta5")
+    hands = args.hands or (("ezgripper", "barrett", "shadowhand") if assets else ("proc_pinch2", "proc_tri3", "proc_penta5"))
     objects = ("contactdb+apple",) if assets else ("primitive+can",)
     load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
     print(f"CPU, {args.threads} torch threads; load average {load}; hands {', '.join(hands)} ({'real assets' if assets else 'procedural: GMPP_ASSETS unset'})")
-    header = ["stage", "hand", "method", "s/grasp, median (min-max)", "< 2 mm", "median residual (mm)", "speed-up (medians)"]
+    header = ["stage", "hand", "method", "s/grasp, median (min-max)", "< 2 mm [95 % interval]", "median residual (mm)", "speed-up (medians)"]
     rows = []
-    for name in hands:
+    for name in hands if "ik" in args.stages else ():
         hand = load_hand(name, assets)
         ik = time_ik(hand, args.grasps, args.scipy_grasps, seed=1, repeats=args.repeats)
         base = median(ik["scipy (reference)"]["times"])
         for method, row in ik.items():
-            rows.append(
-                ["IK", name, method, spread(row["times"]), f"{100 * row['under_2mm']:.0f}%", f"{row['median_mm']:.3f}", f"{base / median(row['times']):.1f}x"]
-            )
+            rows.append(["IK", name, method, spread(row["times"]), share(row["under_2mm"]), f"{row['median_mm']:.3f}", f"{base / median(row['times']):.1f}x"])
             print(" | ".join(rows[-1]), flush=True)
-    for name in hands:
+    for name in hands if "contacts" in args.stages else ():
         contacts = time_contacts(name, objects[0], assets, args.repeats)
         base = median(contacts["reference (dense)"])
         for method, values in contacts.items():
             rows.append([f"contacts on {objects[0]}", name, method, spread(values), "", "", f"{base / median(values):.2f}x"])
             print(" | ".join(rows[-1]), flush=True)
-    path = write_report(
-        "generate",
-        f"{args.threads} torch threads, load average {load} at the start; IK: {args.grasps} targets from known poses per "
-        f"hand, one batch per preset, a warm-up then {args.repeats} rounds of both presets in turn; the scipy baseline "
-        f"solves {args.scipy_grasps} of them once each from the same start. Contacts: paper-size models, 4 grasps (ranks "
-        f"0/20/50/100) per call, a warm-up then {args.repeats} rounds of every model in turn; the reference (dense) row is "
-        f"one teacher-forced forward pass (less work than gmpp's decoding, so gmpp's speed-up is a lower bound) on "
-        f"adjacencies built before timing (its data loader's work)",
-        header,
-        rows,
-    )
+    setting = [f"{args.threads} torch threads, load average {load} at the start"]
+    if "ik" in args.stages:
+        setting.append(
+            f"IK: {args.grasps} targets from known poses per hand, one batch per preset, a warm-up then {args.repeats} rounds of "
+            f"both presets in turn; the scipy baseline solves {args.scipy_grasps} of them once each from the same start"
+        )
+    if "contacts" in args.stages:
+        setting.append(
+            f"contacts: paper-size models, 4 grasps (ranks 0/20/50/100) per call, a warm-up then {args.repeats} rounds of every "
+            "model in turn; the reference (dense) row is one teacher-forced forward pass (less work than gmpp's decoding, so "
+            "gmpp's speed-up is a lower bound) on adjacencies built before timing (its data loader's work)"
+        )
+    path = write_report("generate", "; ".join(setting), header, rows)
     print(f"wrote {path}")
 
 
