@@ -3,7 +3,7 @@
     python benchmarks/bench_fk.py --assets ../shared/assets/gendexgrasp/data [--batch 1024] [--device cuda]
 
 Both compute every link frame for the same random in-limit poses; the baseline is the straightforward loop a
-user would write with yourdfpy (update_cfg + get_transform per link). Prints poses/s for each and the ratio.
+user would write with yourdfpy (update_cfg + get_transform per link). Writes docs/benchmarks/fk.md: poses/s of each, median (min-max) over the rounds, and the ratio.
 """
 
 from __future__ import annotations
@@ -12,13 +12,16 @@ import argparse
 import io
 import os
 import re
-import time
+import sys
 
 import numpy as np
 import torch
 import yourdfpy
 
-from gmpp_data.hands import load_hand
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from report import interleaved, median, spread, write_report  # noqa: E402
+
+from gmpp_data.hands import load_hand  # noqa: E402
 
 
 def main() -> None:
@@ -28,7 +31,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=1024)
     parser.add_argument("--baseline-poses", type=int, default=64, help="poses timed for the yourdfpy loop")
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3, help="timed rounds after a warm-up, both in turn")
     args = parser.parse_args()
     torch.set_num_threads(max(1, torch.get_num_threads()))
 
@@ -39,30 +42,39 @@ def main() -> None:
 
     kinematics = hand.kinematics.to(device=args.device)
     batch = torch.as_tensor(q, dtype=torch.float32, device=args.device)
-    with torch.no_grad():
-        kinematics.link_transforms(batch)  # warm-up
-        if args.device.startswith("cuda"):
-            torch.cuda.synchronize()
-        start = time.perf_counter()
-        for _ in range(args.repeats):
-            frames = kinematics.link_transforms(batch)
-        if args.device.startswith("cuda"):
-            torch.cuda.synchronize()
-        ours = args.repeats * args.batch / (time.perf_counter() - start)
-
     text = re.sub(r"<mimic[^>]*/>", "", hand.urdf_text)
     robot = yourdfpy.URDF.load(io.BytesIO(text.encode()), build_scene_graph=True, load_meshes=False)
-    start = time.perf_counter()
-    for pose in q[: args.baseline_poses]:
-        robot.update_cfg(dict(zip(hand.joint_names, pose[9:])))
-        baseline_frames = [robot.get_transform(link, hand.root_link) for link in hand.link_names]
-    baseline = args.baseline_poses / (time.perf_counter() - start)
+    out = {}
 
-    error = np.abs(frames[args.baseline_poses - 1].cpu().numpy() - np.stack(baseline_frames)).max()
-    print(f"hand {hand.name}: {hand.dof} DoF, {len(hand.link_names)} links, batch {args.batch}, device {args.device}, torch threads {torch.get_num_threads()}")
-    print(f"gmpp batched FK     : {ours:12.0f} poses/s")
-    print(f"yourdfpy per-pose   : {baseline:12.0f} poses/s")
-    print(f"ratio               : {ours / baseline:12.1f} x   (max frame difference {error:.1e})")
+    def batched():
+        with torch.no_grad():
+            out["frames"] = kinematics.link_transforms(batch)
+        if args.device.startswith("cuda"):
+            torch.cuda.synchronize()
+
+    def loop():
+        for pose in q[: args.baseline_poses]:
+            robot.update_cfg(dict(zip(hand.joint_names, pose[9:])))
+            out["baseline"] = [robot.get_transform(link, hand.root_link) for link in hand.link_names]
+
+    times = interleaved({"batched": batched, "loop": loop}, repeats=args.repeats, warmup=1)
+    ours = [args.batch / t for t in times["batched"]]
+    baseline = [args.baseline_poses / t for t in times["loop"]]
+    error = np.abs(out["frames"][args.baseline_poses - 1].cpu().numpy() - np.stack(out["baseline"])).max()
+    rows = [
+        ["gmpp batched FK", str(args.batch), spread(times["batched"]), f"{median(ours):.0f}", f"{median(ours) / median(baseline):.1f}x the loop"],
+        ["yourdfpy per-pose loop", str(args.baseline_poses), spread(times["loop"]), f"{median(baseline):.0f}", ""],
+    ]
+    for row in rows:
+        print(" | ".join(row))
+    path = write_report(
+        "fk",
+        f"hand {hand.name}: {hand.dof} DoF, {len(hand.link_names)} links, device {args.device}; every link frame of random in-limit "
+        f"poses; a warm-up then {args.repeats} rounds of both in turn; the loop's last pose agrees with the batch to {error:.1e}",
+        ["method", "poses", "seconds, median (min-max)", "poses/s (median)", "ratio"],
+        rows,
+    )
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ keypoint centroid at mid-range joints, rotations jittered by about 10 degrees), 
 kinematically until they touch it. Whether they hold
 does not matter for timing (the success rates are printed for information). Collision geometry is built
 before timing (CoACD runs once per link mesh and is cached; see the "prepare" column on a first run).
+Writes docs/benchmarks/simulate.md.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import median, spread, write_report  # noqa: E402
 
 from gmpp_data.geometry.rotation import rot6d_from_matrix
 from gmpp_data.hands import load_hand
@@ -152,20 +155,14 @@ def main() -> None:
     parser.add_argument("--grasps", type=int, default=16, help="grasps per hand")
     parser.add_argument("--object", default="ycb+baseball")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3, help="timed rounds (1 worker, then n) after a warm-up run")
     args = parser.parse_args()
     if args.assets is None:
         sys.exit("set GMPP_ASSETS or pass --assets (the GenDexGrasp data folder)")
     capacity = machine_speedup(args.workers)
-    print(
-        f"{os.cpu_count()} CPUs visible; object {args.object}; {args.grasps} grasps per hand; "
-        f"{args.workers} processes on a pure-Python loop run {capacity:.2f}x faster than 1 (the ceiling here)"
-    )
     n = args.workers
-    print(
-        f"{'protocol':12s} {'hand':11s} {'prepare s':>9s} {'1 worker s/grasp':>16s} "
-        f"{f'{n} workers s/grasp/core':>22s} {'speed-up':>8s} {'after start-up':>14s} {'success':>8s}"
-    )
-    worst = 0.0
+    print(f"{os.cpu_count()} CPUs visible; object {args.object}; {args.grasps} grasps per hand; {n} processes run a pure-Python loop {capacity:.2f}x faster")
+    rows, worst = [], 0.0
     with tempfile.TemporaryDirectory() as folder:
         for preset in PRESETS:
             protocol = load_protocol(preset)
@@ -175,34 +172,52 @@ def main() -> None:
                 grasps = closed_grasps(hand, obj, plausible_grasps(hand, obj, args.grasps, 0, protocol), protocol)
                 path = write_multidex(Path(folder) / f"{name}.pt", grasps, [args.object] * args.grasps, [name] * args.grasps)
                 clock = time.perf_counter()
-                jobs, _ = read_jobs(path, args.assets)
+                jobs = read_jobs(path, args.assets)[0]
                 prepare_assets(jobs, RunSettings(protocol, Path(args.assets).resolve(), 0))  # builds / warms the cache
                 prepare = time.perf_counter() - clock
-                timings, done, documents = {}, {}, {}
-                for workers in (1, n):
-                    stamps = done.setdefault(workers, [])
-                    results, _ = evaluate_grasp_file(
-                        path, args.assets, protocol, seed=0, workers=workers, on_result=lambda record, s=stamps: s.append(time.perf_counter())
-                    )
-                    timings[workers] = results["run"]["simulate_seconds"]
-                    documents[workers] = {k: v for k, v in results.items() if k != "run"}
-                assert documents[1] == documents[n], "the worker count changed the results"
-                per_core_1 = timings[1] / args.grasps
-                per_core_n = timings[n] * n / args.grasps
-                # steady state: grasps finished after each worker's first one, over the time they took
-                steady = (done[n][-1] - done[n][n - 1]) / max(1, args.grasps - n)
-                worst = max(worst, per_core_1)
-                print(
-                    f"{preset:12s} {name:11s} {prepare:9.1f} {per_core_1:16.3f} {per_core_n:22.3f} "
-                    f"{timings[1] / timings[n]:7.2f}x {per_core_1 / steady:13.2f}x "
-                    f"{documents[1]['success_rate']['overall']:8.2f}"
+                evaluate_grasp_file(path, args.assets, protocol, seed=0, workers=1)  # the warm-up
+                one, many, steady, documents = [], [], [], {}
+                for _ in range(args.repeats):
+                    for workers in (1, n):
+                        stamps = []
+                        results, _ = evaluate_grasp_file(
+                            path, args.assets, protocol, seed=0, workers=workers, on_result=lambda r, s=stamps: s.append(time.perf_counter())
+                        )
+                        seconds = results["run"]["simulate_seconds"]
+                        documents[workers] = {k: v for k, v in results.items() if k != "run"}
+                        if workers == 1:
+                            one.append(seconds / args.grasps)
+                        else:
+                            many.append(seconds * n / args.grasps)
+                            # steady state: grasps finished after each worker's first one, over the time they took
+                            steady.append((stamps[-1] - stamps[n - 1]) * n / max(1, args.grasps - n))
+                    assert documents[1] == documents[n], "the worker count changed the results"
+                worst = max(worst, median(one))
+                rows.append(
+                    [
+                        preset,
+                        name,
+                        f"{prepare:.1f}",
+                        spread(one),
+                        spread(many),
+                        f"{median(one) * n / median(many):.2f}x",
+                        spread(steady),
+                        f"{documents[1]['success_rate']['overall']:.2f}",
+                    ]
                 )
+                print(" | ".join(rows[-1]), flush=True)
     verdict = "meets" if worst <= 1.0 else "misses"
-    print(
-        f"worst: {worst:.3f} s per grasp per core ({verdict} the 1 s target). The {n}-worker wall time includes "
-        f"starting the workers (the fork server imports gmpp once, a few seconds); 'after start-up' is the "
-        f"throughput once every worker has finished a grasp. Compare both with the {capacity:.2f}x ceiling."
+    path = write_report(
+        "simulate",
+        f"`gmpp simulate` of {args.grasps} grasps per hand on {args.object} (`plausible_grasps` closed kinematically onto the object); "
+        f"seconds per grasp per core, median (min-max) of {args.repeats} rounds after a warm-up run, 1 and {n} workers in turn. The {n}-worker "
+        f"time includes starting the workers; 'after start-up' counts the grasps finished once every worker has finished one. {n} processes "
+        f"ran a pure-Python loop {capacity:.2f}x faster than 1 (the ceiling of any speed-up here). Worst median on 1 worker: {worst:.3f} s per "
+        f"grasp per core ({verdict} the 1 s target)",
+        ["protocol", "hand", "prepare s", "1 worker s/grasp", f"{n} workers s/grasp/core", "speed-up", f"{n} workers after start-up s/grasp/core", "success"],
+        rows,
     )
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":
