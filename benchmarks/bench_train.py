@@ -225,7 +225,7 @@ def run_child(arguments: list[str], threads: int) -> dict | None:
 # ------------------------------------------------------------------------------ driver
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--batches", type=int, nargs="+", default=[4, 32, 64])
+    parser.add_argument("--batches", type=int, nargs="*", default=[4, 32, 64], help="batch sizes timed (and measured for peak RSS)")
     parser.add_argument("--models", nargs="+", default=list(VARIANTS), choices=list(VARIANTS), help="rows to run")
     parser.add_argument("--repeats", type=int, default=3, help="timed rounds after a warm-up step (rows alternate within a round)")
     parser.add_argument("--rss-only", type=int, nargs="*", default=[], help="batch sizes measured for peak RSS only (no timing)")
