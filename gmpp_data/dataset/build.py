@@ -80,15 +80,14 @@ def _preprocess(multidex, out, assets, hands, objects, config, pool, skip_unknow
         total = sum(len(entry.q) for entry in grasps)
         if on_start:
             on_start(total, done)
-        for task, result in run_chunks(tasks, pool):
-            group = file[f"grasps/{task.hand}"]
-            stop = task.start + len(task.q)
+        for (hand_name, start, rows), result in run_chunks(tasks, pool):
+            group = file[f"grasps/{hand_name}"]
             for key, value in result.items():
-                group[key][task.start : stop] = value
-            group.attrs["rows_done"] = stop
+                group[key][start : start + rows] = value
+            group.attrs["rows_done"] = start + rows
             file.flush()
             if on_chunk:
-                on_chunk(len(task.q))
+                on_chunk(rows)
         if "splits" not in file:
             for name, split in build_splits(object_names, [h.name for h in hands_data], config.seed).items():
                 group = file.create_group(f"splits/{name}")

@@ -56,8 +56,9 @@ def _hand(task: ChunkTask) -> dict:
     return dict(entry, kinematics=_WORKER["kinematics"][key])
 
 
-def _compute_chunk(task: ChunkTask) -> tuple[ChunkTask, dict[str, np.ndarray]]:
-    """Every per-grasp quantity for one chunk, batched (the only place grasps are computed)."""
+def _compute_chunk(task: ChunkTask) -> tuple[tuple[str, int, int], dict[str, np.ndarray]]:
+    """Every per-grasp quantity for one chunk, batched (the only place grasps are computed), with the chunk's
+    (hand, first row, rows): the task's hand and objects need not travel back."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # same arithmetic in the main process and in workers
     try:
@@ -92,7 +93,7 @@ def _compute_chunk(task: ChunkTask) -> tuple[ChunkTask, dict[str, np.ndarray]]:
             "penetration_max": depth_max,
             "penetration_mean": depth_mean,
         }
-        return task, result
+        return (task.hand, task.start, len(task.q)), result
     finally:
         torch.set_num_threads(threads)
 
