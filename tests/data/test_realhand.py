@@ -56,3 +56,28 @@ def test_a_sample_resimulates_at_the_cards_rate(record, assets):
         passed = sum(r["success"] for r in records)
         low, high = wilson_interval(passed, len(records))
         assert low <= check["rate"] <= high, f"{hand}: {passed}/{len(records)} against the card's {check['rate']:.3f}"
+
+
+@pytest.mark.assets
+@pytest.mark.slow
+def test_the_dataset_preprocesses_at_the_papers_settings_with_gendexgrasp_splits(record, assets, tmp_path):
+    """`gmpp preprocess` of the shipped grasps (2048 object points, 1000 gripper points) is valid; its `objects`
+    split tests on GenDexGrasp's 10 unseen objects and trains on the other present ones, and each `holdout_<hand>`
+    split trains on the other built hands."""
+    from gmpp_data.dataset import dataset_info, preprocess
+    from gmpp_data.dataset.inspect import validate_dataset
+    from gmpp_data.dataset.splits import GENDEXGRASP_UNSEEN_OBJECTS
+
+    out = tmp_path / "realhand.h5"
+    summary = preprocess(REALHAND_GRASPS, out, assets, workers=2)
+    assert summary["grasps"] == sum(s["kept"] for s in record["hands"].values())
+    assert validate_dataset(out) == []
+    info = dataset_info(out)
+    assert info["config"]["object_points"] == 2048 and info["config"]["gripper_points"] == 1000
+    hands, present = sorted(record["hands"]), set(record["objects"])
+    objects = info["splits"]["objects"]
+    assert set(objects["test_objects"]) == set(GENDEXGRASP_UNSEEN_OBJECTS) & present
+    assert set(objects["train_objects"]) == present - set(GENDEXGRASP_UNSEEN_OBJECTS)
+    for hand in hands:
+        split = info["splits"][f"holdout_{hand}"]
+        assert split["test_hands"] == [hand] and sorted(split["train_hands"]) == [h for h in hands if h != hand]
