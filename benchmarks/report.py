@@ -10,7 +10,8 @@ from pathlib import Path
 
 import torch
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "benchmarks"
+# where the tables go: docs/benchmarks, or $GMPP_BENCHMARK_DOCS (the tests' smoke runs write there, not into the docs)
+DOCS = Path(os.environ.get("GMPP_BENCHMARK_DOCS") or Path(__file__).resolve().parents[1] / "docs" / "benchmarks")
 
 
 def conditions() -> str:

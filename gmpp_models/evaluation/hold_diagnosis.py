@@ -68,6 +68,7 @@ class MeasuringScene(BulletScene):
                 "normal": float(sum(cp[9] for cp in contacts)),
                 "contacts": len(contacts),
                 "torque_fraction": float(np.mean(np.abs(torque[self.moved]) / caps[self.moved])) if self.moved.any() else float("nan"),
+                "torque_nm": float(np.mean(np.abs(torque[self.moved]))) if self.moved.any() else float("nan"),
                 "error": float(np.mean(np.abs(error[self.moved]))) if self.moved.any() else float("nan"),
                 "position": self.object_pose()[0],
             }
@@ -107,7 +108,7 @@ def measure(hand_name: str, source: str, protocol, assets: Path, count: int) -> 
                     "object": name,
                     "success": record["success"],
                     "mass": scene.object_mass,
-                    "close": {k: end_close[k] for k in ("normal", "contacts", "torque_fraction", "error")},
+                    "close": {k: end_close[k] for k in ("normal", "contacts", "torque_fraction", "torque_nm", "error")},
                     "close_shift_mm": 1000 * float(np.linalg.norm(end_close["position"] - start)),
                     "test_normal": test["normal"],
                     "test_shift_mm": 1000 * float(np.linalg.norm(test["position"] - end_close["position"])),
@@ -129,7 +130,7 @@ def report(assets: Path, count: int) -> str:
         "Written by `python -m gmpp_models.evaluation.hold_diagnosis` (gmpp_models/evaluation/hold_diagnosis.py); do not edit by hand.",
         f"{count} dataset grasps per hand on the training objects ({', '.join(OBJECTS)}), seed 0, picked as the discrimination report picks them.",
         "Per grasp, at the end of the closing phase: the sum of the hand-object normal contact forces (N), the closing joints' mean drive "
-        "torque as a fraction of its cap (getJointState's applied motor torque; the applied torque under a torque grip), their mean "
+        "torque in N m and as a fraction of its cap (getJointState's applied motor torque; the applied torque under a torque grip), their mean "
         "distance to the drive target (rad), the object's shift during the closing (mm); 0.5 s into the test phase: the normal force and the "
         "object's shift since the closing ended (mm); the largest push-window displacement (mm) and the verdict.",
         "",
@@ -140,7 +141,7 @@ def report(assets: Path, count: int) -> str:
             "",
             f"Grasps: `{source}`.",
             "",
-            "| variant | object | mass kg | closing: normal N / torque/cap / target error rad / shift mm | test 0.5 s: normal N / shift mm | max window mm | success |",
+            "| variant | object | mass kg | closing: normal N / torque N m (/cap) / target error rad / shift mm | test 0.5 s: normal N / shift mm | max window mm | success |",
             "|---|---|---|---|---|---|---|",
         ]
         summary = []
@@ -151,6 +152,7 @@ def report(assets: Path, count: int) -> str:
                 (
                     label,
                     np.mean([r["close"]["torque_fraction"] for r in measured]),
+                    np.mean([r["close"]["torque_nm"] for r in measured]),
                     np.mean([r["close"]["normal"] for r in measured]),
                     np.mean([r["test_normal"] for r in measured]),
                     sum(r["success"] for r in measured),
@@ -161,12 +163,18 @@ def report(assets: Path, count: int) -> str:
                 c = row["close"]
                 window = "-" if row["max_window_mm"] is None else f"{row['max_window_mm']:.1f}"
                 lines.append(
-                    f"| {label} | {row['object'].split('+')[-1]} | {row['mass']:.3f} | {c['normal']:.2f} / {c['torque_fraction']:.2f} / "
+                    f"| {label} | {row['object'].split('+')[-1]} | {row['mass']:.3f} | {c['normal']:.2f} / {c['torque_nm']:.3f} ({c['torque_fraction']:.2f}) / "
                     f"{c['error']:.2f} / {row['close_shift_mm']:.1f} | {row['test_normal']:.2f} / {row['test_shift_mm']:.1f} | {window} | "
                     f"{'yes' if row['success'] else 'no'} |"
                 )
-        lines += ["", "Means over the grasps:", "", "| variant | closing torque/cap | closing normal N | test normal N | success |", "|---|---|---|---|---|"]
-        lines += [f"| {label} | {t:.2f} | {n:.2f} | {m:.2f} | {k}/{total} |" for label, t, n, m, k, total in summary]
+        lines += [
+            "",
+            "Means over the grasps:",
+            "",
+            "| variant | closing torque/cap | closing torque N m | closing normal N | test normal N | success |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [f"| {label} | {t:.2f} | {nm:.3f} | {n:.2f} | {m:.2f} | {k}/{total} |" for label, t, nm, n, m, k, total in summary]
         lines.append("")
     lines.append(f"Run time {time.time() - started:.0f} s.")
     return "\n".join(lines) + "\n"

@@ -25,3 +25,35 @@ def test_benchmark_starts(script):
     )  # a script that ignored --help would run for minutes
     assert run.returncode == 0, run.stderr[-2000:]
     assert "usage" in run.stdout.lower()
+
+
+def _smoke(script: str, arguments: list[str], report: str, tmp_path, env_extra: dict | None = None):
+    import os
+
+    env = dict(os.environ, GMPP_BENCHMARK_DOCS=str(tmp_path), **(env_extra or {}))
+    run = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "benchmarks" / script), *arguments], capture_output=True, text=True, timeout=600, cwd=REPO_ROOT, env=env
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    table = (tmp_path / report).read_text()
+    assert "| " in table and "Measured" in table
+
+
+def test_generate_benchmark_runs_small(tmp_path):
+    """A tiny run of the whole measured path (not only --help): the IK stage on a procedural hand."""
+    _smoke("bench_generate.py", ["--hands", "proc_pinch2", "--stages", "ik", "--grasps", "4", "--scipy-grasps", "1", "--repeats", "1"], "generate.md", tmp_path)
+
+
+@pytest.mark.parametrize(
+    "script, arguments, report",
+    [
+        ("bench_fk.py", ["--batch", "8", "--baseline-poses", "2", "--repeats", "1"], "fk.md"),
+        ("bench_soft_map.py", ["--grasps", "2", "--repeats", "1"], "soft_map.md"),
+        ("bench_simulate.py", ["--grasps", "2", "--repeats", "1"], "simulate.md"),
+        ("bench_preprocess.py", ["--grasps", "30", "--chunk-grasps", "4", "--repeats", "1"], "preprocess.md"),
+    ],
+)
+def test_real_hand_benchmarks_run_small(script, arguments, report, assets, tmp_path):
+    """Tiny runs of the real-hand timing benchmarks, their tables written to a temporary folder: a benchmark
+    whose measured path broke (bench_simulate did, on a changed return value) fails here."""
+    _smoke(script, ["--assets", str(assets), *arguments], report, tmp_path)
