@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_preprocess import HANDS, OBJECTS, grasps_of  # noqa: E402  (the same hands, objects and grasps)
 from report import interleaved, median, spread, write_report  # noqa: E402
 
 from gmpp_data.contacts import ALIGN_EPS, contact_map  # noqa: E402
@@ -37,11 +38,7 @@ from gmpp_data.dataset.chunks import _hand, chunk_tasks  # noqa: E402
 from gmpp_data.dataset.config import PreprocessConfig  # noqa: E402
 from gmpp_data.dataset.features import hand_data, object_data  # noqa: E402
 from gmpp_data.hands import load_hand  # noqa: E402
-from gmpp_data.hands.poses import poses_near_surface  # noqa: E402
-from gmpp_data.objects import load_object  # noqa: E402
 
-OBJECTS = ["contactdb+apple", "ycb+baseball", "contactdb+mug"]
-HANDS = ["shadowhand", "allegro", "barrett"]
 CLUSTER = 16
 BLOCK = 128
 
@@ -52,9 +49,8 @@ def posed_clouds(name: str, assets, count: int):
     hand = load_hand(name, assets)
     data = hand_data(hand, config)
     objects = [object_data(o, assets, config) for o in OBJECTS]
-    per = [count // len(OBJECTS) + (i < count % len(OBJECTS)) for i in range(len(OBJECTS))]
-    q = np.concatenate([poses_near_surface(hand, load_object(o, assets).mesh, n, i) for i, (o, n) in enumerate(zip(OBJECTS, per))]).astype(np.float32)
-    index = np.repeat(np.arange(len(OBJECTS)), per)
+    q, names = grasps_of(hand, assets, count)
+    index = np.array([OBJECTS.index(n) for n in names])
     task = chunk_tasks(data, q, index, 0, [(o.points, o.normals) for o in objects], config)[0]
     entry = _hand(task)
     with torch.no_grad():

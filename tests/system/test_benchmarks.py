@@ -1,8 +1,11 @@
 """Every benchmark script starts: its imports resolve against the current modules and its arguments parse
-(`--help`). A refactor that moves a name a benchmark imports fails here instead of at the next measurement."""
+(`--help`). A refactor that moves a name a benchmark imports fails here instead of at the next measurement. The
+timing benchmarks also run small, their tables written to a temporary `$GMPP_BENCHMARK_DOCS`, so that a broken
+measured path fails too."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -27,10 +30,8 @@ def test_benchmark_starts(script):
     assert "usage" in run.stdout.lower()
 
 
-def _smoke(script: str, arguments: list[str], report: str, tmp_path, env_extra: dict | None = None):
-    import os
-
-    env = dict(os.environ, GMPP_BENCHMARK_DOCS=str(tmp_path), **(env_extra or {}))
+def _smoke(script: str, arguments: list[str], report: str, tmp_path):
+    env = dict(os.environ, GMPP_BENCHMARK_DOCS=str(tmp_path))
     run = subprocess.run(
         [sys.executable, str(REPO_ROOT / "benchmarks" / script), *arguments], capture_output=True, text=True, timeout=600, cwd=REPO_ROOT, env=env
     )
