@@ -58,7 +58,8 @@ def scipy_ik(hand, targets: np.ndarray, start_q: np.ndarray) -> tuple[np.ndarray
 
 
 def start_pose(hand, targets: np.ndarray) -> np.ndarray:
-    """The same heuristic start gmpp's geomatch preset uses (Kabsch fit of the rest keypoints, rest joints)."""
+    """The start both gmpp presets use here, where the targets have no object (Kabsch fit of the rest keypoints,
+    rest joints), not GeoMatch's heuristic start on an object cloud (gmpp_models/generation/ik.py)."""
     x, base = _initial_poses(hand, targets[None], np.ones((1, len(targets))), 1, np.random.default_rng(0))
     q = hand.rest_q().copy()
     q[:3], q[3:6], q[6:9], q[9:] = x[0, 0, :3], base[0, 0][:, 0], base[0, 0][:, 1], x[0, 0, 6:]

@@ -127,7 +127,7 @@ def generate_grasps(
         if config.ik.preset == "gmpp":
             weights = np.where(contacts.active, 1.0, config.inactive_weight)
         sdf = object_sdf(load_object(name, assets)) if config.ik.preset == "gmpp" else None
-        result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights, sdf=sdf)
+        result = solve_ik(hand, obj["points"][contacts.index], obj["normals"][contacts.index], config.ik, weights=weights, sdf=sdf, object_points=obj["points"])
         keep = best_candidates(result, weights, config.candidates)
         timing["ik"] += time.perf_counter() - started
         rows["q"].append(result.q[keep])

@@ -4,9 +4,9 @@ Two presets (results always say which one produced them):
 
 - ``geomatch``: the objective of GeoMatch's IK, for paper comparisons: the sum of squared distances between the
   six posed keypoints and their targets (each target 5 mm out along the object normal at the predicted contact),
-  joint limits and translation bounds (+-0.5 m), ONE heuristic initial pose, no penetration term. GeoMatch
-  solved it with SciPy's least_squares (2-point finite differences, minutes per grasp); here it is the same
-  objective, solved by a batched Levenberg-Marquardt in float64.
+  joint limits and translation bounds (+-0.5 m), ONE initial pose, GeoMatch's heuristic (`geomatch_start`), no
+  penetration term. GeoMatch solved it with SciPy's least_squares (2-point finite differences, minutes per
+  grasp); here it is the same objective, solved by a batched Levenberg-Marquardt in float64.
 - ``gmpp``: the same keypoint term plus a penetration term (hand surface points inside the object, from its
   signed distance grid), several initial poses per grasp, the best kept.
 
@@ -14,7 +14,13 @@ Variables are the root translation, a rotation increment (axis-angle, re-based a
 the rotation stays orthonormal) and the joints. The Jacobian is analytic (one FK per step: unit columns for the
 translation, -[p - t]x R0 for the rotation increment, a x (p - o) for each revolute joint upstream of a point,
 a for a prismatic one); joints are projected into their limits and the translation into its bounds after every step.
-The initial pose is a rigid (Kabsch) fit of the rest-pose keypoints to the targets, with the joints at rest.
+Every grasp's first start has the joints at rest. The ``geomatch`` preset's is GeoMatch's heuristic
+(`geomatch_start`): it depends on the hand and the object cloud, not on the prediction, so all grasps of a hand
+on an object start from the same pose. GeoMatch's hand centroids (robot_centroids.json) are not shipped; gmpp
+uses the centroid of the rest-pose hand cloud instead (a deviation, docs/generation.md). The ``gmpp`` preset's
+first start is a rigid (Kabsch) fit of the rest-pose keypoints to the targets, its extra starts random joints
+with their own fits. Given no object cloud (targets made from known poses: tests, benchmarks/bench_generate.py)
+the ``geomatch`` preset starts from the Kabsch fit too.
 Output r6 are the first two columns of an orthonormal rotation; every grasp gets its residual (RMS and max
 keypoint distance, m) and its penetration depth.
 """
@@ -48,7 +54,7 @@ class IKConfig:
     refine_points / refine_iterations: the best start of each grasp is then refined against this many points
         ("gmpp"): 256 points alone miss the deepest penetrations that the simulator's check finds, 1024 match it;
         searching with 256 and refining with 1024 costs little more than 256 alone (docs/generation.md).
-    seed: seeds the extra initial poses.
+    seed: seeds the extra initial poses and the hand cloud of GeoMatch's heuristic start.
     """
 
     preset: str = "gmpp"
@@ -229,7 +235,63 @@ def kabsch(source: np.ndarray, target: np.ndarray, weights: np.ndarray | None = 
     return rotation, mu_t - rotation @ mu_s
 
 
-def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig = IKConfig(), weights: np.ndarray | None = None, sdf=None) -> IKResult:
+GEOMATCH_HAND_POINTS = 1000  # GeoMatch's rest-pose gripper cloud has 1000 points
+
+
+def rotation_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation taking direction u to direction v, about u x v (Rodrigues), for GeoMatch's start.
+
+    GeoMatch's formula divides by |u x v|, so it fails when u and v are parallel or antiparallel. Here parallel
+    gives the identity, antiparallel a half turn about an axis perpendicular to u, and a zero u or v (no
+    direction to align) the identity."""
+    u, v = np.asarray(u, np.float64), np.asarray(v, np.float64)
+    length_u, length_v = np.linalg.norm(u), np.linalg.norm(v)
+    if length_u < 1e-12 or length_v < 1e-12:
+        return np.eye(3)
+    u, v = u / length_u, v / length_v
+    axis = np.cross(u, v)
+    sine, cosine = np.linalg.norm(axis), float(u @ v)
+    if sine < 1e-9:
+        if cosine > 0:
+            return np.eye(3)
+        axis = np.cross(u, np.eye(3)[np.argmin(np.abs(u))])  # perpendicular to u
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    a = axis / sine
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    angle = np.arctan2(sine, cosine)
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+def geomatch_start(hand, object_points: np.ndarray, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(R (3, 3), t (3,)) of GeoMatch's heuristic initial pose of `hand` on an object (joints at rest).
+
+    With c the hand's centroid, h the rest-pose hand point nearest c, o the object point nearest c (c's
+    coordinates taken in the object frame) and m the object cloud's mean: R turns h - c onto o - m
+    (`rotation_between`) and t = o - R h puts h on o. GeoMatch reads c from robot_centroids.json, which is not
+    shipped; gmpp substitutes the mean of the hand's rest-pose surface cloud (1000 points, as GeoMatch's, base
+    frame, sampled with `seed`), and h is that cloud's point nearest it.
+    """
+    from gmpp_data.hands import rest_pose_cloud
+
+    hand_points = rest_pose_cloud(hand, count=GEOMATCH_HAND_POINTS, seed=seed).points.astype(np.float64)
+    centroid = hand_points.mean(axis=0)
+    h = hand_points[np.argmin(np.linalg.norm(hand_points - centroid, axis=1))]
+    object_points = np.asarray(object_points, np.float64)
+    o = object_points[np.argmin(np.linalg.norm(object_points - centroid, axis=1))]
+    rotation = rotation_between(h - centroid, o - object_points.mean(axis=0))
+    return rotation, o - rotation @ h
+
+
+def solve_ik(
+    hand,
+    contacts: np.ndarray,
+    normals: np.ndarray,
+    config: IKConfig = IKConfig(),
+    weights: np.ndarray | None = None,
+    sdf=None,
+    object_points: np.ndarray | None = None,
+) -> IKResult:
     """Poses whose keypoints reach `contacts + normal_offset * normals`.
 
     Parameters
@@ -239,6 +301,9 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     weights : (B, N) per-keypoint weights (e.g. predicted contact flags); default all 1
     sdf : the object's `ObjectSDF` for the "gmpp" preset's penetration term (all B grasps on ONE object);
         without it that preset only adds its extra starts
+    object_points : (P, 3) the object's cloud (all B grasps on ONE object): the "geomatch" preset starts every
+        grasp from GeoMatch's heuristic pose on it (`geomatch_start`); without it, from the Kabsch fit (module
+        docstring). The "gmpp" preset ignores it.
     """
     contacts, normals = np.asarray(contacts, np.float64), np.asarray(normals, np.float64)
     if contacts.ndim != 3 or contacts.shape[1:] != (len(hand.keypoints), 3) or normals.shape != contacts.shape:
@@ -250,7 +315,8 @@ def solve_ik(hand, contacts: np.ndarray, normals: np.ndarray, config: IKConfig =
     target_t, weight_t = torch.as_tensor(targets), torch.as_tensor(w)
     problem = _Problem(hand, target_t, weight_t, sdf if surface is not None else None, surface, config.penetration_weight)
     rng = np.random.default_rng(config.seed)
-    x, base = _levenberg_marquardt(problem, _initial_poses(hand, targets, w, 1, rng), config)
+    start = geomatch_start(hand, object_points, config.seed) if config.preset == "geomatch" and object_points is not None else None
+    x, base = _levenberg_marquardt(problem, _initial_poses(hand, targets, w, 1, rng, start=start), config)
     if config.preset == "gmpp" and config.initial_poses > 1:
         # grasps the heuristic start did not solve get the extra random starts (most need none)
         unsolved = np.flatnonzero(_cost(problem, x, base)[:, 0].numpy() > config.restart_below**2 * len(hand.keypoints))
@@ -298,11 +364,18 @@ def _cost(problem: _Problem, x: torch.Tensor, base: torch.Tensor) -> torch.Tenso
 
 
 def _initial_poses(
-    hand, targets: np.ndarray, weights: np.ndarray, count: int, rng: np.random.Generator, random_only: bool = False
+    hand,
+    targets: np.ndarray,
+    weights: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    random_only: bool = False,
+    start: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(B, K, 6 + D) variables and (B, K, 3, 3) base rotations. The heuristic start (the only one of the
-    "geomatch" preset): joints at rest, the rotation and translation a Kabsch fit of the rest keypoints to the
-    targets. Further starts (all K with `random_only`): random joints within the limits, each with its own fit."""
+    """(B, K, 6 + D) variables and (B, K, 3, 3) base rotations. The first start: joints at rest, the rotation
+    and translation `start` (R, t) for every grasp when given (GeoMatch's heuristic), else a Kabsch fit of the
+    rest keypoints to each grasp's targets. Further starts (all K with `random_only`): random joints within the
+    limits, each with its own fit."""
     limits = hand.joint_limits
     batch, dof = len(targets), hand.dof
     x = np.zeros((batch, count, 6 + dof))
@@ -316,7 +389,10 @@ def _initial_poses(
     keypoints = hand.keypoint_positions(q).reshape(batch, count, -1, 3)
     for b in range(batch):
         for k in range(count):
-            rotation, translation = kabsch(keypoints[b, k], targets[b], weights[b] + 1e-6)
+            if start is not None and k < first:
+                rotation, translation = start
+            else:
+                rotation, translation = kabsch(keypoints[b, k], targets[b], weights[b] + 1e-6)
             x[b, k, :3], x[b, k, 6:], base[b, k] = translation, joints[b, k], rotation
     return x, base
 

@@ -189,6 +189,23 @@ def test_generated_grasps_reach_their_targets_as_reported(trained, small_data, t
     assert side == json.loads(json.dumps(document)) and side["grasps"][2]["rank"] == 0 and side["summary"][0]["ik_preset"] == "gmpp"
 
 
+def test_geomatch_preset_starts_from_the_heuristic_pose_on_the_object_cloud(small_data):
+    """generate passes the object's cloud to the IK: its grasps are solve_ik's with that cloud (one LM step, so
+    the start shows), not those of the Kabsch start that solve_ik falls back to without it."""
+    from gmpp_models.generation.ik import solve_ik
+
+    inputs, hand = DatasetInputs(small_data), load_hand("proc_tri3")
+    config = GenerationConfig(ranks=(0, 5), ik=IKConfig(preset="geomatch", iterations=1))
+    generated = generate_grasps("random", "proc_tri3", ["primitive+can"], inputs, config)
+    obj = inputs.object("primitive+can")
+    contacts = random_contacts(len(obj["points"]), 6, 2, np.random.default_rng(config.seed))
+    contact, normal = obj["points"][contacts.index], obj["normals"][contacts.index]
+    expected = solve_ik(hand, contact, normal, config.ik, object_points=obj["points"])
+    np.testing.assert_array_equal(generated.contact_index, contacts.index)
+    np.testing.assert_allclose(generated.q, expected.q, atol=1e-12)
+    assert not np.allclose(generated.q, solve_ik(hand, contact, normal, config.ik).q, atol=1e-3)
+
+
 @pytest.mark.slow
 def test_candidates_keep_the_lowest_residual_plus_penetration_of_each_group(trained, small_data):
     from gmpp_data.objects import load_object
