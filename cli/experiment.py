@@ -142,6 +142,41 @@ def run(
     print_report(report, out)
 
 
+@app.command("validate")
+@handles_errors
+def validate(
+    name: str = typer.Argument(..., help="Recipe name (gmpp experiment list) or YAML file, with a validation section."),
+    data: Path = typer.Option(..., "--data", help="Dataset .h5 (gmpp preprocess) with the recipe's hands."),
+    out: Path = typer.Option(..., "--out", help="Folder: one run folder per candidate, and validation.md/.json. Run again to resume."),
+    scale: str = typer.Option("small", "--scale", help="small (CPU: _small models, short training) or paper."),
+    assets: Optional[Path] = typer.Option(None, "--assets", help="GenDexGrasp-layout data folder, for MultiDex hands and objects."),
+    workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for training (side by side, on CPU) and simulation."),
+):
+    """Pre-registration: run every candidate setting of the recipe's validation section on its validation
+    protocol (held-out training hands, validation objects from the training objects) and pick one by the recipe's
+    criterion, before the test table is run once."""
+    from gmpp_models.experiments import load_recipe, run_validation
+
+    recipe = load_recipe(name)
+    claim_output(out, resumable=True)
+    progress, new_callbacks = train_progress()
+    with progress:
+        grasps = progress.add_task("simulate", total=None, item="")
+        record = run_validation(
+            recipe,
+            data,
+            out,
+            scale,
+            assets,
+            workers,
+            on_stage=lambda stage: progress.update(grasps, item=stage),
+            train_callbacks=new_callbacks,
+            on_grasp=lambda: progress.update(grasps, advance=1),
+        )
+    console.print((Path(out) / "validation.md").read_text())
+    console.print(f"chosen: {record['chosen']} (write it into the recipe's scale before the test run)")
+
+
 @app.command("discrimination")
 @handles_errors
 def discrimination(

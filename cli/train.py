@@ -47,6 +47,9 @@ def train(
     model: str = typer.Option("geomatchpp", "--model", help="Registered model (gmpp zoo list --architectures)."),
     holdout_hand: Optional[str] = typer.Option(None, "--holdout-hand", help="Train on every other hand (split holdout_<hand>)."),
     split: Optional[str] = typer.Option(None, "--split", help="Stored split to train on (default: objects)."),
+    extra_data: Optional[Path] = typer.Option(
+        None, "--extra-data", help="A second dataset (same preprocessing) whose every grasp joins the training part: morphology augmentation."
+    ),
     init_encoders: Optional[str] = typer.Option(
         None, "--init-encoders", help="GeoMatch checkpoint (folder, run folder or zoo:NAME) giving GeoMatch++'s object and gripper encoders."
     ),
@@ -86,6 +89,7 @@ def train(
         split=split,
         holdout_hand=holdout_hand,
         model_args=_model_args(model_arg),
+        extra_data=str(extra_data) if extra_data else None,
         init_encoders=init_encoders,
         freeze_encoders=freeze_encoders,
         epochs=epochs,

@@ -166,6 +166,7 @@ def model_card(model, meta: dict) -> str:
             "augment",
             "mask_inactive",
             "init_encoders",
+            "extra_data",
         ):
             if key in training:
                 lines.append(f"- {key}: {training[key]}")

@@ -5,6 +5,10 @@
   (at least one) is held out instead; the rule used is stored as an attribute.
 - ``holdout_<hand>``: the same objects, trained on every other hand and evaluated on `<hand>` (the paper's
   out-of-domain protocol: train on 4 hands, test the held-out one).
+- ``val_holdout_<hand>``: the validation protocol that chooses an experiment's settings before its test run.
+  It never reads a test object: a seeded 20 % of the *training* objects (at least one) are its validation
+  objects, it trains on every other hand and the remaining training objects, and it is evaluated on `<hand>`
+  and the validation objects. A recipe then holds out only hands that its test table does not report.
 """
 
 from __future__ import annotations
@@ -38,6 +42,15 @@ def object_split(objects: list[str], seed: int, test_fraction: float = 0.2) -> t
     return [o for o in objects if o not in test], test, f"seeded: {count} of {len(objects)} objects held out (seed {seed})"
 
 
+def validation_objects(train_objects: list[str], seed: int, fraction: float = 0.2) -> list[str]:
+    """A seeded `fraction` of the training objects (at least one, leaving at least one): the validation objects."""
+    train_objects = sorted(train_objects)
+    if len(train_objects) < 2:
+        return []
+    count = min(len(train_objects) - 1, max(1, int(round(fraction * len(train_objects)))))
+    return sorted(np.random.default_rng([seed, 1]).choice(train_objects, size=count, replace=False).tolist())
+
+
 def build_splits(objects: list[str], hands: list[str], seed: int) -> dict[str, dict]:
     """Every named split: {name: {kind, rule, train_objects, test_objects, train_hands, test_hands}}."""
     train, test, rule = object_split(objects, seed)
@@ -53,4 +66,16 @@ def build_splits(objects: list[str], hands: list[str], seed: int) -> dict[str, d
                 "train_hands": [h for h in hands if h != hand],
                 "test_hands": [hand],
             }
+        validate = validation_objects(train, seed)
+        if validate:
+            fit = [o for o in train if o not in validate]
+            for hand in hands:
+                splits[f"val_holdout_{hand}"] = {
+                    "kind": "validation_holdout_hand",
+                    "rule": f"validation: {len(validate)} of the {len(train)} training objects (seed {seed}); hand {hand} held out; no test object",
+                    "train_objects": fit,
+                    "test_objects": validate,
+                    "train_hands": [h for h in hands if h != hand],
+                    "test_hands": [hand],
+                }
     return splits

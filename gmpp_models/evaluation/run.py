@@ -42,6 +42,7 @@ class Method:
     sources: dict[str, Source]
     objects: list[str]
     checkpoints: dict[str, str | None] = field(default_factory=dict)
+    seed: int | None = None  # a model trained with this seed: evaluated under this seed only (None: any seed)
 
     def __post_init__(self):
         self.sources = {hand: Source.of(source) for hand, source in self.sources.items()}
@@ -52,7 +53,13 @@ class Method:
 
     @classmethod
     def from_model(
-        cls, model, label: str | None = None, hands: Sequence[str] | None = None, objects: Sequence[str] | None = None, checkpoint: str | None = None
+        cls,
+        model,
+        label: str | None = None,
+        hands: Sequence[str] | None = None,
+        objects: Sequence[str] | None = None,
+        checkpoint: str | None = None,
+        seed: int | None = None,
     ) -> Method:
         """The paper's setting by default: the hands the model's split held out (all its hands for an object
         split) and that split's test objects."""
@@ -63,7 +70,7 @@ class Method:
         if not hands or not objects:
             raise GmppError(f"model {label}: records no held-out hands / test objects (an untrained model?); pass --hand and --objects")
         source = Source("model", model)
-        return cls(label, {hand: source for hand in hands}, objects, {hand: checkpoint for hand in hands})
+        return cls(label, {hand: source for hand in hands}, objects, {hand: checkpoint for hand in hands}, seed)
 
     @classmethod
     def baseline(cls, name: str, hands: Sequence[str], objects: Sequence[str]) -> Method:
@@ -72,13 +79,13 @@ class Method:
 
 
 def merge_methods(methods: Sequence[Method]) -> list[Method]:
-    """Join methods of the same label (e.g. three GeoMatch models, each with its own held-out hand) into one row;
-    a hand may come from one of them only, and all must use the same objects."""
-    merged: dict[str, Method] = {}
+    """Join methods of the same label and training seed (e.g. three GeoMatch models, each with its own held-out
+    hand) into one; a hand may come from one of them only, and all must use the same objects."""
+    merged: dict[tuple[str, int | None], Method] = {}
     for method in methods:
-        row = merged.get(method.label)
+        row = merged.get((method.label, method.seed))
         if row is None:
-            merged[method.label] = Method(method.label, dict(method.sources), list(method.objects), dict(method.checkpoints))
+            merged[(method.label, method.seed)] = Method(method.label, dict(method.sources), list(method.objects), dict(method.checkpoints), method.seed)
             continue
         twice = sorted(set(row.sources) & set(method.sources))
         if twice:
@@ -117,6 +124,16 @@ def evaluate(
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise GmppError("at least one seed")
+    rows: dict[str, dict[int | None, Method]] = {}
+    for method in methods:
+        rows.setdefault(method.label, {})[method.seed] = method
+    for label, by_seed in rows.items():
+        lacking = [s for s in seeds if s not in by_seed and None not in by_seed]
+        if lacking:
+            raise GmppError(f"row '{label}': no model trained with seed {lacking[0]} (its seeds: {', '.join(str(s) for s in by_seed)})")
+        hands = {tuple(sorted(m.hands)) for m in by_seed.values()}
+        if len(hands) > 1:
+            raise GmppError(f"row '{label}': its seeds' models grasp different hands")
     names = [protocol] if isinstance(protocol, str) else list(protocol)
     if not names:
         raise GmppError("at least one protocol")
@@ -131,14 +148,16 @@ def evaluate(
         connect(ray)  # an unreachable cluster fails before anything is generated
     out = Path(out)
     by_protocol: dict[str, list[dict]] = {spec.name: [] for spec in specs}
-    for method in methods:
-        per_seed = []
+    for label, by_seed in rows.items():
+        per_seed, used = [], []
         for seed in seeds:
+            method = by_seed.get(seed, by_seed.get(None))
             if on_stage:
-                on_stage(f"{method.label} seed {seed}")
+                on_stage(f"{label} seed {seed}")
             per_seed.append(_run_one(method, inputs, assets, names, specs, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
+            used.append(method)
         for spec in specs:
-            by_protocol[spec.name].append(_method_row(method, [{"seed": s["seed"], "hands": s["by_protocol"][spec.name]} for s in per_seed]))
+            by_protocol[spec.name].append(_method_row(used, [{"seed": s["seed"], "hands": s["by_protocol"][spec.name]} for s in per_seed]))
     first = specs[0]
     report = {
         "format": REPORT_FORMAT,
@@ -257,9 +276,11 @@ def _one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
-def _method_row(method: Method, per_seed: list[dict]) -> dict:
+def _method_row(used: list[Method], per_seed: list[dict]) -> dict:
     """Per hand: pooled counts and Wilson interval, the per-seed rates and their spread, mean diversity; and the
-    mean over hands (the paper's 'mean' column)."""
+    mean over hands (the paper's 'mean' column). `used`: the method evaluated under each seed (one per seed when
+    every seed has its own trained models)."""
+    method = used[0]
     hands = {}
     for hand in method.hands:
         runs = [s["hands"][hand] for s in per_seed]
@@ -294,7 +315,19 @@ def _method_row(method: Method, per_seed: list[dict]) -> dict:
     total = sum(hands[h]["succeeded"] for h in method.hands)
     mean["wilson95"] = list(wilson_interval(total, mean["grasps"]))
     sources = {hand: source.variant for hand, source in method.sources.items()}
-    return {"label": method.label, "checkpoints": method.checkpoints, "sources": sources, "hands": hands, "objects": method.objects, "mean": mean}
+    row = {"label": method.label, "checkpoints": method.checkpoints, "sources": sources, "hands": hands, "objects": method.objects, "mean": mean}
+    row["checkpoint_sha256"] = {hand: _weights_sha256(path) for hand, path in method.checkpoints.items() if path}
+    if any(m.seed is not None for m in used):
+        row["trained_seeds"] = [m.seed for m in used]
+        row["checkpoints_by_seed"] = {str(m.seed): m.checkpoints for m in used}
+        row["checkpoint_sha256_by_seed"] = {str(m.seed): {h: _weights_sha256(p) for h, p in m.checkpoints.items() if p} for m in used}
+    return row
+
+
+def _weights_sha256(checkpoint: str) -> str | None:
+    """sha256 of a checkpoint folder's model.safetensors (None when it is not a local folder with one)."""
+    path = Path(checkpoint) / "model.safetensors"
+    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
 
 def _mean(values) -> float | None:

@@ -17,7 +17,7 @@ VALIDATION_MODES = ("grasps", "objects")
 # fields a resumed run may change (everything else must equal the interrupted run's)
 RESUMABLE_CHANGES = ("epochs", "workers", "resume", "keep_checkpoints", "tensorboard", "command", "device")
 # fields naming files or folders: equal when they name the same one (relative or absolute, through links)
-PATH_FIELDS = ("data", "out", "init_encoders")
+PATH_FIELDS = ("data", "out", "init_encoders", "extra_data")
 
 
 def same_path(a: str | None, b: str | None) -> bool:
@@ -45,6 +45,8 @@ class TrainConfig:
         split: stored split to train on (default "objects"); only its *train* part is read.
         holdout_hand: shorthand for split "holdout_<hand>" (the out-of-domain protocol).
         model_args: model config overrides, e.g. {"temperature": 0.1}.
+        extra_data: a second dataset (same preprocessing) whose every grasp joins the training part: morphology
+            augmentation with e.g. the embedded procedural hands. It must hold no hand or object the split tests.
         init_encoders: checkpoint (folder, run folder or zoo:NAME) of a GeoMatch trained on the same split
             and preprocessing; its object and gripper GCNs initialise GeoMatch++'s.
         freeze_encoders: True = freeze the loaded encoders, False = fine-tune them, None = the model's mode.
@@ -72,6 +74,7 @@ class TrainConfig:
     split: str | None = None
     holdout_hand: str | None = None
     model_args: dict[str, Any] = field(default_factory=dict)
+    extra_data: str | None = None
     init_encoders: str | None = None
     freeze_encoders: bool | None = None
     epochs: int | None = None
@@ -95,6 +98,8 @@ class TrainConfig:
         self.data, self.out = str(self.data), str(self.out)
         if self.init_encoders is not None:
             self.init_encoders = str(self.init_encoders)
+        if self.extra_data is not None:
+            self.extra_data = str(self.extra_data)
         if self.split is not None and self.holdout_hand is not None:
             raise ConfigError(f"give either --split ({self.split}) or --holdout-hand ({self.holdout_hand}), not both")
         for name in ("epochs", "batch_size"):
@@ -132,6 +137,7 @@ class TrainConfig:
         flags = {
             "holdout_hand": "--holdout-hand",
             "split": "--split",
+            "extra_data": "--extra-data",
             "init_encoders": "--init-encoders",
             "epochs": "--epochs",
             "batch_size": "--batch-size",

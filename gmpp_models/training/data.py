@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch.utils.data import Dataset, Subset
+from torch.utils.data import ConcatDataset, Dataset, Subset
 
 from gmpp_data.dataset import GraspDataset, dataset_info
 from gmpp_data.dataset.inspect import check_readable
@@ -34,8 +34,10 @@ class TrainingData:
 
     def set_epoch(self, epoch: int, seed: int) -> None:
         """Redraw the augmentation for this epoch (items are seeded by (seed * 1000003 + epoch, index))."""
-        dataset = self.train.dataset if isinstance(self.train, Subset) else self.train
-        dataset.seed = seed * 1_000_003 + epoch
+        parts = self.train.datasets if isinstance(self.train, ConcatDataset) else [self.train]
+        for part in parts:
+            dataset = part.dataset if isinstance(part, Subset) else part
+            dataset.seed = seed * 1_000_003 + epoch
 
 
 def _carve(count: int, fraction: float) -> int:
@@ -43,9 +45,13 @@ def _carve(count: int, fraction: float) -> int:
     return 0 if fraction <= 0 or count < 2 else min(count - 1, max(1, round(fraction * count)))
 
 
-def prepare_data(path: str, split: str, feature_set: str, val_fraction: float, val_by: str, seed: int, augment: bool) -> TrainingData:
+def prepare_data(
+    path: str, split: str, feature_set: str, val_fraction: float, val_by: str, seed: int, augment: bool, extra_data: str | None = None
+) -> TrainingData:
     """Open the split's training part and carve the validation set (deterministic for a seed). A damaged file is
-    refused here, before the run folder exists."""
+    refused here, before the run folder exists. `extra_data`: a second dataset whose every grasp joins the
+    training part (morphology augmentation, e.g. the embedded procedural hands); it must be preprocessed with
+    the same settings, and must not hold a hand or object that the split tests."""
     info = dataset_info(path)
     check_readable(path)
     if split not in info["splits"]:
@@ -78,9 +84,36 @@ def prepare_data(path: str, split: str, feature_set: str, val_fraction: float, v
             f"{path}: split '{split}' leaves no training grasps (train hands {', '.join(chosen['train_hands'])}, objects {', '.join(fit_objects) or 'none'})"
         )
     spec = data_spec(path, info, split, feature_set)
+    if extra_data:
+        extra, spec["extra_data"] = _extra_training_data(extra_data, info, spec, feature_set, augment, seed)
+        train = ConcatDataset([train, extra])
     spec["validation"] = carve
     spec["grasps"] = {"train": len(train), "validation": len(validation) if validation is not None else 0}
     return TrainingData(train, validation, spec, info)
+
+
+def _extra_training_data(path: str, info: dict, spec: dict, feature_set: str, augment: bool, seed: int) -> tuple[Dataset, dict]:
+    """Every grasp of `path` as training data, after checking that it fits the main dataset (same preprocessing)
+    and leaks nothing the split tests (its held-out hands and test objects)."""
+    extra_info = dataset_info(path)
+    check_readable(path)
+    differences = preprocess_differences(extra_info["config"], info["config"])
+    if differences:
+        key, theirs, ours = differences[0]
+        raise GmppError(f"--extra-data {path}: preprocessed with {key} {theirs!r}, the dataset with {ours!r}: preprocess both alike")
+    leaked = sorted(set(extra_info["hands"]) & set(spec["held_out_hands"])) + sorted(set(extra_info["objects"]) & set(spec["test_objects"]))
+    if leaked:
+        raise GmppError(f"--extra-data {path}: holds {leaked[0]}, which split '{spec['split']}' tests")
+    extra = GraspDataset(path, augment=augment, seed=seed, feature_set=feature_set)
+    provenance = json.dumps(extra_info.get("provenance", {}), sort_keys=True).encode()
+    record = {
+        "dataset": Path(path).name,
+        "provenance_sha256": hashlib.sha256(provenance).hexdigest(),
+        "hands": sorted(extra_info["hands"]),
+        "objects": sorted(extra_info["objects"]),
+        "grasps": len(extra),
+    }
+    return extra, record
 
 
 def data_spec(path: str, info: dict, split: str, feature_set: str) -> dict:

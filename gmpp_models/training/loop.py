@@ -191,7 +191,7 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
 
     base = _model_config(config)
     feature_set = getattr(base, "feature_set", "full")
-    data = prepare_data(config.data, config.split_name, feature_set, config.val_fraction, config.val_by, config.seed, config.augment)
+    data = prepare_data(config.data, config.split_name, feature_set, config.val_fraction, config.val_by, config.seed, config.augment, config.extra_data)
     first = data.train[0]
     num_keypoints = int(first["keypoint_point_index"].shape[0])
     model_cfg = base.replace(**base.data_overrides(int(first["object_points"].shape[0]), num_keypoints))
@@ -228,6 +228,7 @@ def _train(config: TrainConfig, callbacks: TrainCallbacks, device: torch.device,
         "augment": config.augment,
         "mask_inactive": model_cfg.mask_inactive,
         "init_encoders": config.init_encoders,
+        "extra_data": config.extra_data,
         "val_fraction": config.val_fraction,
         "val_by": config.val_by,
         "workers": config.workers,
