@@ -49,6 +49,7 @@ class Recipe:
     scales: dict = field(default_factory=dict)
     source: str = ""
     seeds: tuple[int, ...] = ()  # training seeds; () = one training with the run's seed
+    test_hands: tuple[str, ...] = ()  # split `objects`: the hands the table reports (default: every trained hand)
     validation: dict = field(default_factory=dict)
 
 
@@ -62,7 +63,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     if not path.is_file():
         raise GmppError(f"unknown experiment '{name_or_path}' (recipes: {', '.join(list_recipes())}; or a YAML file)")
     raw = load_yaml_file(path, "recipe")
-    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation"}
+    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation", "test_hands"}
     if not isinstance(raw, dict) or set(raw) - known or not {"name", "split", "hands", "rows"} <= set(raw):
         raise GmppError(f"{path}: a recipe needs name, split, hands and rows (and may have {', '.join(sorted(known - {'name', 'split', 'hands', 'rows'}))})")
     if raw["split"] not in SPLITS:
@@ -100,6 +101,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         dict(raw.get("scales") or {"paper": {}}),
         str(path),
         tuple(seeds),
+        tuple(raw.get("test_hands") or ()),
         validation,
     )
 
@@ -182,7 +184,13 @@ def training_plan(
     missing = [h for h in hands if h not in stored]
     if missing:
         raise GmppError(f"{data}: experiment '{recipe.name}' needs hand {missing[0]} (the dataset has {', '.join(stored)})")
-    splits = [(SPLIT_NAMES[recipe.split].format(hand=h), [h]) for h in hands] if recipe.split in SPLIT_NAMES else [("objects", hands)]
+    unknown = [h for h in recipe.test_hands if h not in hands]
+    if unknown:
+        raise GmppError(f"experiment '{recipe.name}': test hand {unknown[0]} is not trained on")
+    if recipe.split in SPLIT_NAMES:
+        splits = [(SPLIT_NAMES[recipe.split].format(hand=h), [h]) for h in hands]
+    else:
+        splits = [("objects", list(recipe.test_hands) or hands)]
     plan = []
     for train_seed in recipe.seeds or (seed,):
         root = Path(out) / "train" / (f"seed_{train_seed}" if recipe.seeds else "")

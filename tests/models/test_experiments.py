@@ -148,3 +148,14 @@ def test_the_real_hand_recipe_validates_on_hands_its_test_table_does_not_report(
     assert not set(recipe.validation["hands"]) & set(recipe.hands)
     assert recipe.eval["ik"] == ["geomatch", "gmpp"] and recipe.eval["protocols"][0] == "gendexgrasp"
     assert [r.label for r in recipe.rows if r.extra_data == "embedded"] == ["GeoMatch++ + procedural hands"]
+
+
+def test_an_objects_recipe_reports_only_its_test_hands(data, tmp_path):
+    text = "name: t\nsplit: objects\nhands: all\ntest_hands: [proc_tri3]\nrows:\n  - {label: GM, model: geomatch}\nscales: {small: {suffix: _small}}\n"
+    (tmp_path / "t.yaml").write_text(text)
+    (item,) = training_plan(load_recipe(tmp_path / "t.yaml"), data / "main.h5", tmp_path / "run", "small")
+    assert item["split"] == "objects" and item["hands"] == ["proc_tri3"]
+    (tmp_path / "bad.yaml").write_text(text.replace("[proc_tri3]", "[shadowhand]"))
+    with pytest.raises(GmppError, match="test hand shadowhand is not trained on"):
+        training_plan(load_recipe(tmp_path / "bad.yaml"), data / "main.h5", tmp_path / "run", "small")
+    assert load_recipe("in_domain").test_hands == ("ezgripper", "barrett", "shadowhand")

@@ -1,8 +1,9 @@
 name: in_domain
-description: GeoMatch vs GeoMatch++ trained on every hand, tested on unseen objects (split 'objects').
+description: GeoMatch vs GeoMatch++ trained on every hand, tested on unseen objects (split 'objects') with the paper's three hands.
 paper: GeoMatch++ in-domain comparison (all five hands seen in training)
 split: objects
 hands: all
+test_hands: [ezgripper, barrett, shadowhand]   # the paper's table reports these three of the five trained hands
 rows:
   - {label: GeoMatch, model: geomatch}
   - {label: GeoMatch++, model: geomatchpp, init_encoders: GeoMatch}
