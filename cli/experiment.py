@@ -96,8 +96,10 @@ def train_progress():
 def print_report(report: dict, out: Path) -> None:
     from gmpp_models.evaluation.tables import markdown_table
 
-    console.print(markdown_table(report), markup=False, highlight=False)
-    console.print(f"wrote {out}/eval: report.json, table.md, table.csv, table.png")
+    by_preset = report.get("by_ik_preset") or {"": report}
+    for preset, one in by_preset.items():
+        console.print(markdown_table(one), markup=False, highlight=False)
+        console.print(f"wrote {out}/eval{'/ik_' + preset if preset else ''}: report.json, table.md, table.csv, table.png")
 
 
 @app.command("run")
@@ -175,6 +177,27 @@ def validate(
         )
     console.print((Path(out) / "validation.md").read_text())
     console.print(f"chosen: {record['chosen']} (write it into the recipe's scale before the test run)")
+
+
+@app.command("publish")
+@handles_errors
+def publish(
+    name: str = typer.Argument(..., help="Recipe name or YAML file, with a zoo section."),
+    run: Path = typer.Option(..., "--run", help="The finished run folder (gmpp experiment run --out; its validation/ too)."),
+    results: Path = typer.Option(..., "--results", help="Committed folder for the reports, e.g. docs/results/<name>."),
+    zoo: Optional[Path] = typer.Option(None, "--zoo", help="Zoo folder for the checkpoints (default: the installed zoo)."),
+):
+    """Copy a finished experiment's reports into --results and its zoo rows' checkpoints into the zoo, with
+    metrics copied from those reports."""
+    from gmpp_models.experiments import load_recipe
+    from gmpp_models.experiments.publish import copy_results, publish_zoo
+    from gmpp_models.zoo import zoo_dir
+
+    recipe = load_recipe(name)
+    reports = copy_results(run, results)
+    for path in publish_zoo(recipe, run, reports, zoo or zoo_dir()):
+        console.print(f"wrote {path}")
+    console.print(f"wrote {results}: " + ", ".join(str(p) for p in reports.values()))
 
 
 @app.command("discrimination")

@@ -51,6 +51,7 @@ class Recipe:
     seeds: tuple[int, ...] = ()  # training seeds; () = one training with the run's seed
     test_hands: tuple[str, ...] = ()  # split `objects`: the hands the table reports (default: every trained hand)
     validation: dict = field(default_factory=dict)
+    zoo: dict = field(default_factory=dict)  # {seed, rows: {label: entry prefix}}: what `publish_zoo` ships
 
 
 def list_recipes() -> list[str]:
@@ -63,7 +64,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     if not path.is_file():
         raise GmppError(f"unknown experiment '{name_or_path}' (recipes: {', '.join(list_recipes())}; or a YAML file)")
     raw = load_yaml_file(path, "recipe")
-    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation", "test_hands"}
+    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation", "test_hands", "zoo"}
     if not isinstance(raw, dict) or set(raw) - known or not {"name", "split", "hands", "rows"} <= set(raw):
         raise GmppError(f"{path}: a recipe needs name, split, hands and rows (and may have {', '.join(sorted(known - {'name', 'split', 'hands', 'rows'}))})")
     if raw["split"] not in SPLITS:
@@ -103,7 +104,19 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         tuple(seeds),
         tuple(raw.get("test_hands") or ()),
         validation,
+        _checked_zoo(path, raw.get("zoo") or {}, rows, seeds),
     )
+
+
+def _checked_zoo(path: Path, zoo: dict, rows: list[Row], seeds: list[int]) -> dict:
+    if not zoo:
+        return {}
+    labels = [r.label for r in rows]
+    if set(zoo) != {"seed", "rows"} or not isinstance(zoo["rows"], dict) or any(label not in labels for label in zoo["rows"]):
+        raise GmppError(f"{path}: zoo needs seed and rows (row label -> entry prefix, rows of the recipe), got {zoo!r}")
+    if seeds and zoo["seed"] not in seeds:
+        raise GmppError(f"{path}: zoo seed {zoo['seed']} is not one of the training seeds {seeds}")
+    return dict(zoo)
 
 
 VALIDATION_KEYS = {"hands", "rows", "baselines", "candidates", "criterion"}
@@ -158,6 +171,7 @@ def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
         scales=scales,
         seeds=(recipe.seeds[0],) if recipe.seeds else (),
         validation={},
+        zoo={},
     )
 
 

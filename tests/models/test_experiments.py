@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import REPO_ROOT
 from grasp_fixtures import write_fixture
 
 from gmpp_data.dataset import PreprocessConfig, dataset_info, preprocess
@@ -159,3 +160,24 @@ def test_an_objects_recipe_reports_only_its_test_hands(data, tmp_path):
     with pytest.raises(GmppError, match="test hand shadowhand is not trained on"):
         training_plan(load_recipe(tmp_path / "bad.yaml"), data / "main.h5", tmp_path / "run", "small")
     assert load_recipe("in_domain").test_hands == ("ezgripper", "barrett", "shadowhand")
+
+
+def test_zoo_metrics_of_experiment_checkpoints_are_their_reports():
+    """Every zoo entry published from an experiment quotes its reports: the held-out hand's success of the
+    entry's training seed, and over all seeds, per IK preset and protocol (read back here independently)."""
+    import json
+
+    from gmpp_models.zoo import list_zoo
+
+    published = [e for e in list_zoo() if "reports" in e.metrics]
+    for entry in published:
+        (hand,) = entry.data["held_out_hands"]
+        for preset, path in entry.metrics["reports"].items():
+            report = json.loads((REPO_ROOT / path).read_text())
+            assert report["ik_preset"] == preset
+            for protocol, rows in report["by_protocol"].items():
+                (row,) = [r for r in rows if r["label"] == entry.metrics["row"]]
+                seed_index = report["seeds"].index(entry.metrics["seed"])
+                assert entry.metrics[f"{protocol}_ik_{preset}_success_seed_{entry.metrics['seed']}"] == row["hands"][hand]["per_seed"][seed_index]
+                assert entry.metrics[f"{protocol}_ik_{preset}_success_all_seeds"] == row["hands"][hand]["success"]
+                assert row["checkpoint_sha256_by_seed"][str(entry.metrics["seed"])][hand] == entry.sha256

@@ -1,0 +1,121 @@
+"""Publishing a finished experiment: its reports into a committed results folder, and chosen checkpoints into
+the zoo with metrics copied from those reports (never typed by hand).
+
+    gmpp experiment publish out_of_domain_real --run runs/ood_real --results docs/results/out_of_domain_real
+
+The recipe's `zoo` section names the training seed and, per row, the entry prefix
+(`{seed: 0, rows: {GeoMatch: realhand_geomatch}}` gives `realhand_geomatch_holdout_<hand>`). Each entry's
+metrics hold, for every IK preset and protocol of the reports, the held-out hand's success of that seed's model
+and the row's success over all seeds pooled, with the report they come from.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+from gmpp_data.errors import GmppError
+from gmpp_models.evaluation.run import label_folder
+from gmpp_models.experiments.recipe import Recipe
+from gmpp_models.training import TrainConfig
+
+REPORT_FILES = ("report.json", "table.md", "table.csv", "table.png")
+VALIDATION_FILES = ("validation.json", "validation.md")
+
+
+def copy_results(run: Path, results: Path) -> dict[str, Path]:
+    """Copy `run/eval` (one folder per IK preset, or one) and `run/validation` reports into `results`;
+    returns {IK preset: the copied report.json}."""
+    run, results = Path(run), Path(results)
+    evals = sorted(p for p in (run / "eval").glob("ik_*") if (p / "report.json").is_file()) or [run / "eval"]
+    copied = {}
+    for folder in evals:
+        if not (folder / "report.json").is_file():
+            raise GmppError(f"{folder}: no report.json (run `gmpp experiment run` to the end first)")
+        target = results / "eval" / (folder.name if folder.name.startswith("ik_") else "")
+        target.mkdir(parents=True, exist_ok=True)
+        for name in REPORT_FILES:
+            if (folder / name).is_file():
+                shutil.copyfile(folder / name, target / name)
+        report = json.loads((folder / "report.json").read_text())
+        copied[report["ik_preset"]] = target / "report.json"
+    if (run / "validation" / "validation.json").is_file():
+        (results / "validation").mkdir(parents=True, exist_ok=True)
+        for name in VALIDATION_FILES:
+            shutil.copyfile(run / "validation" / name, results / "validation" / name)
+    return copied
+
+
+def zoo_metrics(reports: dict[str, Path], label: str, hand: str, seed: int, root: Path = Path(".")) -> dict:
+    """Per IK preset and protocol: `hand`'s success with the model of training seed `seed` and over all seeds."""
+    metrics: dict = {"row": label, "seed": seed, "reports": {preset: str(path) for preset, path in reports.items()}}
+    for preset, path in reports.items():
+        report = json.loads((Path(root) / path).read_text())
+        position = report["seeds"].index(seed)
+        for protocol, rows in report["by_protocol"].items():
+            (row,) = [r for r in rows if r["label"] == label]
+            entry = row["hands"][hand]
+            metrics[f"{protocol}_ik_{preset}_success_seed_{seed}"] = entry["per_seed"][position]
+            metrics[f"{protocol}_ik_{preset}_success_all_seeds"] = entry["success"]
+        metrics["grasps_per_seed"] = entry["grasps"] // len(report["seeds"])
+        metrics["test_objects"] = row["objects"]
+    return metrics
+
+
+def publish_zoo(recipe: Recipe, run: Path, reports: dict[str, Path], zoo: Path) -> list[Path]:
+    """Copy the recipe's `zoo` rows' checkpoints of its zoo seed into `zoo/<prefix>_holdout_<hand>/` and write
+    their entries; returns the entry files."""
+    if not recipe.zoo:
+        raise GmppError(f"experiment '{recipe.name}' has no zoo section")
+    seed = int(recipe.zoo["seed"])
+    written = []
+    for label, prefix in recipe.zoo["rows"].items():
+        (row,) = [r for r in recipe.rows if r.label == label]
+        for hand in recipe.hands:
+            source = Path(run) / "train" / (f"seed_{seed}" if recipe.seeds else "") / f"holdout_{hand}" / label_folder(label) / "model"
+            if not (source / "model.safetensors").is_file():
+                raise GmppError(f"{source}: no trained model (run the experiment first)")
+            name = f"{prefix}_holdout_{hand}"
+            target = Path(zoo) / name
+            target.mkdir(parents=True, exist_ok=True)
+            for file in ("config.json", "model.safetensors", "README.md"):
+                shutil.copyfile(source / file, target / file)
+            config = json.loads((source / "config.json").read_text())
+            data, training = config["data"], config["training"]
+            run_record = json.loads((source.parent / "run.json").read_text())
+            entry = {
+                "name": name,
+                "model": training["model"],
+                "description": f"{label} ({training['model']}) trained on gmpp's real-hand data with {hand} held out, seed {seed}: "
+                f"a row of the `{recipe.name}` experiment",
+                "paper": recipe.paper,
+                "license": "Apache-2.0 (weights and gmpp's synthesized grasps); the hand models and ContactDB/YCB meshes they were "
+                "computed from keep their authors' licences (gmpp_data/realhand_data/CARD.md)",
+                "data": {
+                    "dataset": f"{data['dataset']}: `gmpp preprocess` of gmpp_data/realhand_data/MultiDex "
+                    f"({data['object_points']} object / {data['gripper_points']} gripper points)",
+                    "split": data["split"],
+                    "hands": sorted(set(data["train_hands"]) | set(data["held_out_hands"])),
+                    "held_out_hands": data["held_out_hands"],
+                    "preprocess": {k: data["preprocess"][k] for k in data["preprocess"] if k not in ("chunk", "compression", "store_meshes")},
+                },
+                "command": TrainConfig(**run_record["train_config"]).command_line(),
+                "depends_on": [f"{recipe.zoo['rows'][row.init_encoders]}_holdout_{hand}"]
+                if row.init_encoders and row.init_encoders in recipe.zoo["rows"]
+                else [],
+                "weights": name,
+                "sha256": hashlib.sha256((target / "model.safetensors").read_bytes()).hexdigest(),
+                "url": None,
+                "metrics": zoo_metrics(reports, label, hand, seed),
+                "reference_results": {},
+                "notes": f"Seed {seed} of {len(recipe.seeds) or 1} trainings; the metrics are copied from the experiment's reports "
+                "(a test checks them). "
+                + (f"Trained with {data['extra_data']['grasps']} extra grasps of {', '.join(data['extra_data']['hands'])}. " if data.get("extra_data") else "")
+                + "A CPU-scale model (small variant, few epochs), not the paper's.",
+            }
+            path = Path(zoo) / f"{name}.json"
+            path.write_text(json.dumps(entry, indent=2) + "\n")
+            written.append(path)
+    return written
