@@ -51,6 +51,7 @@ def discrimination_markdown(report: dict) -> str:
         met = entry["gap"].get("strict", {}).get("meets_target")
         cells.append("-" if met is None else ("yes" if met else "no"))
         lines.append("| " + " | ".join(cells) + " |")
+    lines += _curves_markdown(report, protocols)
     for hand, entry in report["hands"].items():
         objects = ", ".join(f"{name} ({split})" for name, split in entry["objects"].items())
         lines += ["", f"## {hand}", "", f"Dataset grasps: `{entry['source']}`. Objects: {objects}.", ""]
@@ -59,6 +60,50 @@ def discrimination_markdown(report: dict) -> str:
         for row in entry["conditions"]:
             lines.append("| " + " | ".join([row["name"], row["group"]] + [cell_text(row["protocols"][p]) for p in protocols]) + " |")
     return "\n".join(lines) + "\n"
+
+
+def perturbation_curves(report: dict) -> list[dict]:
+    """Per hand, protocol and perturbation kind: success of the dataset's grasps, then at each level, and whether
+    it never rises with the level (the simulator's success should fall as a grasp is moved off its pose)."""
+    curves = []
+    for hand, entry in report["hands"].items():
+        dataset = next(c for c in entry["conditions"] if c["group"] == "dataset")
+        for protocol in (p["name"] for p in report["protocols"]):
+            for kind in report["perturbations"]:
+                levels = sorted((c for c in entry["conditions"] if c["detail"].get("kind") == kind), key=lambda c: c["detail"]["level"])
+                values = [dataset["protocols"][protocol]["success"]] + [c["protocols"][protocol]["success"] for c in levels]
+                monotone = all(a is not None and b is not None and b <= a for a, b in zip(values, values[1:]))
+                curves.append(
+                    {"hand": hand, "protocol": protocol, "kind": kind, "levels": [c["name"] for c in levels], "success": values, "monotone": monotone}
+                )
+    return curves
+
+
+def _curves_markdown(report: dict, protocols: list[str]) -> list[str]:
+    if not report.get("perturbations"):
+        return []
+    curves = perturbation_curves(report)
+    levels = "; ".join(", ".join(c["levels"]) for c in curves[: len(report["perturbations"])])
+    lines = [
+        "",
+        "## Perturbation curves",
+        "",
+        f"Success of the dataset's grasps (%), then at each perturbation level ({levels}). Monotone: success never "
+        f"rises with the level (with {report['config']['per_cell']} grasps a cell, one grasp is {100 / report['config']['per_cell']:.1f} points).",
+        "",
+        "| hand | protocol | " + " | ".join(report["perturbations"]) + " | monotone |",
+        "|---|---|" + "---|" * (len(report["perturbations"]) + 1),
+    ]
+    for hand in report["hands"]:
+        for protocol in protocols:
+            mine = [c for c in curves if c["hand"] == hand and c["protocol"] == protocol]
+            cells = [" → ".join(_pct(v) for v in c["success"]) for c in mine]
+            kinds = [c["kind"] for c in mine if c["monotone"]]
+            lines.append(f"| {hand} | {protocol} | " + " | ".join(cells) + f" | {len(kinds)} of {len(mine)} |")
+    by_protocol = {p: sum(c["monotone"] for c in curves if c["protocol"] == p) for p in protocols}
+    total = {p: sum(1 for c in curves if c["protocol"] == p) for p in protocols}
+    lines += ["", "Monotone curves per protocol: " + ", ".join(f"`{p}` {by_protocol[p]} of {total[p]}" for p in protocols) + "."]
+    return lines
 
 
 def factor_markdown(report: dict) -> str:

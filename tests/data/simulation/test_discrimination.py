@@ -333,6 +333,28 @@ def test_discrimination_table_and_gap_from_counts():
     assert "| h | 87.5 / 25.0 / +62.5 | yes |" in text and "| dataset | dataset | 87.5 [" in text
 
 
+def test_perturbation_curves_say_whether_success_falls_with_the_level():
+    from gmpp_models.evaluation.discrimination_tables import perturbation_curves
+
+    records = lambda k: [{"success": i < k, "penetration": {"flagged": False}} for i in range(8)]  # noqa: E731
+    rows = [{"name": "dataset", "group": "dataset", "detail": {}, "protocols": {"strict": cell(records(7))}}]
+    for kind, successes in (("joints", (6, 6, 2)), ("shift", (5, 6, 1))):
+        for level, k in zip((1, 2, 3), successes):
+            rows.append({"name": f"{kind} {level}", "group": "perturbed", "detail": {"kind": kind, "level": level}, "protocols": {"strict": cell(records(k))}})
+    report = {
+        "protocols": [{"name": "strict"}],
+        "config": {"seed": 0, "per_cell": 8},
+        "perturbations": {"joints": [1, 2, 3], "shift": [1, 2, 3]},
+        "hands": {"h": {"source": "x.pt", "objects": {}, "conditions": rows, "gap": {"strict": gaps(rows, ["strict"])["strict"]}}},
+    }
+    curves = perturbation_curves(report)
+    assert [(c["kind"], c["success"], c["monotone"]) for c in curves] == [
+        ("joints", [0.875, 0.75, 0.75, 0.25], True),
+        ("shift", [0.875, 0.625, 0.75, 0.125], False),
+    ]
+    assert "| h | strict | 87.5 → 75.0 → 75.0 → 25.0 | 87.5 → 62.5 → 75.0 → 12.5 | 1 of 2 |" in discrimination_markdown(report)
+
+
 @pytest.mark.parametrize(
     "args,message",
     [
