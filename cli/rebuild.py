@@ -41,11 +41,14 @@ def rebuild(
         def on_object(result, cached):
             progress.update(task, advance=1, last=f"{result.object}: {len(result.q)} kept of {result.tried}{' (cached)' if cached else ''}")
 
+        def on_refilter(name, before, after, cached):
+            progress.update(task, advance=1, last=f"{name}: re-filter kept {after} of {before}{' (cached)' if cached else ''}")
+
         try:
             if name == "embedded":
                 record = embedded.rebuild_embedded_grasps(out or embedded.EMBEDDED_GRASPS, workers, on_object=on_object, hands=selected)
             else:
-                record = realhand.rebuild_realhand(assets, out or realhand.REALHAND_GRASPS, workers, selected, on_object=on_object)
+                record = realhand.rebuild_realhand(assets, out or realhand.REALHAND_GRASPS, workers, selected, on_object=on_object, on_refilter=on_refilter)
         except KeyboardInterrupt:
             error_console.print("interrupted: run the same command again to resume (finished objects are kept)")
             raise typer.Exit(130) from None
@@ -53,4 +56,5 @@ def rebuild(
         console.print(
             f"{hand}: {summary['kept']} kept of {summary['tried']} tried, {summary['cpu_seconds'] / 60:.1f} CPU min, "
             f"joint diversity {summary['joint_diversity']:.3f} rad"
+            + (f", re-filter kept {summary['refilter']['passed']} of {summary['refilter']['tried']}" if summary.get("refilter") else "")
         )

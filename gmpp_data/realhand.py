@@ -97,6 +97,11 @@ RECIPE = {
     "pool": 1,
     "max_batches": 8,
     "give_up": 4,  # a pair that kept nothing in 4 batches (128 tries) is left, with its counts in recipe.json
+    # the hands under 90 % at the card's re-simulation: their kept grasps must also hold under these two extra
+    # seeds (4 in all), fixed before any re-simulation and neither the filter's per-batch seeds nor the card's
+    # 12345 (gmpp_data/realhand_refilter.py). No penetration limit (`max_penetration_m`): one at the issue's 2 mm,
+    # on the first extra seed's start-pose depth, would keep 231 of Robotiq's 457 survivors (1 pair at 12).
+    "refilter": {"robotiq_3finger": {"seeds": [1001, 1002]}, "shadowhand": {"seeds": [1001, 1002]}},
 }
 
 
@@ -136,12 +141,21 @@ def synthesize_realhand(hand: str, assets: Path, out: Path = REALHAND_GRASPS, wo
 
 
 def rebuild_realhand(
-    assets: Path, out: Path = REALHAND_GRASPS, workers: int = 1, hands: list[str] | None = None, on_object=None, resimulate_per_pair: int = 3, on_result=None
+    assets: Path,
+    out: Path = REALHAND_GRASPS,
+    workers: int = 1,
+    hands: list[str] | None = None,
+    on_object=None,
+    resimulate_per_pair: int = 3,
+    on_result=None,
+    on_refilter=None,
 ) -> dict:
-    """Synthesize every hand of the recipe (or `hands`), re-simulate a sample of each (`resimulate`), and write
-    `recipe.json` and the card (CARD.md) beside `out` with every hand done so far (a hand not rebuilt keeps
-    its earlier summary)."""
+    """Synthesize every hand of the recipe (or `hands`), re-filter those with a `refilter` entry
+    (gmpp_data/realhand_refilter.py; `on_refilter(name, before, after, cached)` per part), re-simulate a sample
+    of each (`resimulate`), and write `recipe.json` and the card (CARD.md) beside `out` with every hand done so
+    far (a hand not rebuilt keeps its earlier summary)."""
     import gmpp_data
+    from gmpp_data.realhand_refilter import refilter_hand
 
     assets, out = Path(assets), Path(out)
     record_path = out.parent / "recipe.json"
@@ -156,6 +170,12 @@ def rebuild_realhand(
                 on_object(result, cached)
 
         summary = synthesize_realhand(hand, assets, out, workers, count)
+        entry = RECIPE.get("refilter", {}).get(hand)
+        if entry:
+            refilter = refilter_hand(hand, entry, assets, out, RECIPE, workers, on_refilter)
+            # every part is done now: this only reassembles <hand>.pt from the re-filtered parts and counts them
+            summary = synthesize_realhand(hand, assets, out, workers, count)
+            summary["refilter"] = refilter
         summary.pop("out")
         summary["tried_by_object"] = {name: per_object[name][0] for name in summary["objects"]}
         summary["passed_by_object"] = {name: per_object[name][1] for name in summary["objects"]}
@@ -215,16 +235,27 @@ def resimulate(hand: str, assets: Path, out: Path = REALHAND_GRASPS, per_pair: i
     }
 
 
-def shortfall_reason(summary: dict, name: str) -> str:
+def shortfall_reason(summary: dict, name: str, per_object: int = RECIPE["per_object"]) -> str:
     """Why a pair kept fewer than the recipe's count, from its measured counts: nothing passed the geometric rule
     (no placement with every contact on the surface and no penetration: the object does not fit the hand), or
-    grasps passed it but failed the physics filter (the hand cannot hold it), or the batches ran out."""
-    tried, passed, kept = (summary[k].get(name, 0) for k in ("tried_by_object", "passed_by_object", "objects"))
+    grasps passed it but failed the physics filter (the hand cannot hold it), or the batches ran out; for a
+    re-filtered hand, how many of the filter's grasps the extra seeds dropped."""
+    refilter = summary.get("refilter")
+    tried, passed = (summary[k].get(name, 0) for k in ("tried_by_object", "passed_by_object"))
+    kept = refilter["tried_by_object"].get(name, 0) if refilter else summary["objects"].get(name, 0)
     if passed == 0:
         return f"no geometric pass in {tried} tries (the object does not fit the hand)"
     if kept == 0:
         return f"{passed} geometric passes of {tried} tries, none held in physics"
-    return f"{passed} geometric passes of {tried} tries, {kept} held; batches ran out"
+    after = ""
+    if refilter:
+        held, left = refilter["held_by_object"].get(name, 0), refilter["passed_by_object"].get(name, 0)
+        after = f"; the re-filter under seeds {', '.join(map(str, refilter['seeds']))} kept {left} of {kept}"
+        if refilter.get("max_penetration_m") is not None:
+            after += f" ({held} held, {held - left} of them deeper than {1000 * refilter['max_penetration_m']:g} mm)"
+    if refilter and kept >= per_object:
+        return f"{passed} geometric passes of {tried} tries, {kept} held under the filter's seeds" + after
+    return f"{passed} geometric passes of {tried} tries, {kept} held; batches ran out" + after
 
 
 def write_card(record: dict, path: Path = REALHAND_DATA / "CARD.md") -> str:
@@ -282,7 +313,30 @@ def write_card(record: dict, path: Path = REALHAND_DATA / "CARD.md") -> str:
         lines.append("None.")
     else:
         lines += ["| hand | object | kept | reason |", "|---|---|---|---|"]
-        lines += [f"| {hand} | {name} | {kept} | {shortfall_reason(hands[hand], name)} |" for hand, name, kept in short]
+        lines += [f"| {hand} | {name} | {kept} | {shortfall_reason(hands[hand], name, r['per_object'])} |" for hand, name, kept in short]
+    refiltered = [hand for hand in r["hands"] if hands.get(hand, {}).get("refilter")]
+    if refiltered:
+        lines += [
+            "",
+            "## Re-filter under extra seeds",
+            "",
+            "The kept grasps of these hands were tested again under the recipe's `refilter` seeds (same protocol; fixed",
+            "beforehand, neither the filter's per-batch seeds nor the re-simulation's) and only those holding under all",
+            "of them stay; with a penetration limit, so do only those no deeper than it in the first extra seed's",
+            "start-pose check. The counts above are after it.",
+            "",
+            "| hand | extra seeds | penetration limit | grasps tested | held under every seed | kept | dropped | CPU min | pairs taken under %d by it |"
+            % r["per_object"],
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for hand in refiltered:
+            f = hands[hand]["refilter"]
+            under = sum(1 for name, before in f["tried_by_object"].items() if before >= r["per_object"] > f["passed_by_object"][name])
+            seeds = ", ".join(map(str, f["seeds"]))
+            limit = "none" if f.get("max_penetration_m") is None else f"{1000 * f['max_penetration_m']:g} mm"
+            lines.append(
+                f"| {hand} | {seeds} | {limit} | {f['tried']} | {f['held']} | {f['passed']} | {f['tried'] - f['passed']} | {f['cpu_seconds'] / 60:.1f} | {under} |"
+            )
     lines += [
         "",
         "## Grasps per object",
