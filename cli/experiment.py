@@ -114,12 +114,18 @@ def run(
     epochs: Optional[int] = typer.Option(None, "--epochs", min=1, help="Override the scale's epochs."),
     seed: int = typer.Option(0, "--seed", help="Training seed."),
     workers: int = typer.Option(1, "--workers", min=1, help="Worker processes for training (side by side, on CPU) and simulation."),
+    rows: Optional[str] = typer.Option(
+        None, "--rows", help="Only these rows (comma-separated labels) and the baselines: a first stage; the full run reuses what it trained and evaluated."
+    ),
     json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ):
     """Train every row of a recipe (reusing finished runs), evaluate with its baselines, print the table."""
     from gmpp_models.experiments import load_recipe, run_experiment
+    from gmpp_models.experiments.recipe import only_rows
 
     recipe = load_recipe(name)
+    if rows:
+        recipe = only_rows(recipe, [label.strip() for label in rows.split(",")])
     claim_output(out, resumable=True)  # run again to resume
     progress, new_callbacks = train_progress()
     with progress:

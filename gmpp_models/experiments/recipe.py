@@ -151,6 +151,21 @@ def candidate_name(candidate: dict) -> str:
     return "_".join(f"{key}_{value}" for key, value in candidate.items())
 
 
+def only_rows(recipe: Recipe, labels: list[str]) -> Recipe:
+    """The recipe with only these rows (and its baselines): a first stage of a long experiment, whose finished
+    trainings and evaluations the full recipe then reuses."""
+    from dataclasses import replace
+
+    unknown = [label for label in labels if label not in [r.label for r in recipe.rows]]
+    if unknown:
+        raise GmppError(f"experiment '{recipe.name}' has no row '{unknown[0]}' (rows: {', '.join(r.label for r in recipe.rows)})")
+    rows = tuple(r for r in recipe.rows if r.label in labels)
+    missing = [r.init_encoders for r in rows if r.init_encoders and r.init_encoders not in labels]
+    if missing:
+        raise GmppError(f"experiment '{recipe.name}': a chosen row takes encoders from '{missing[0]}': choose that row too")
+    return replace(recipe, rows=rows)
+
+
 def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
     """The recipe on its validation protocol with one candidate's settings: split `validate` over the
     validation hands, the validated rows (and their encoder sources), one training seed."""

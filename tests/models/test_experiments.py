@@ -181,3 +181,17 @@ def test_zoo_metrics_of_experiment_checkpoints_are_their_reports():
                 assert entry.metrics[f"{protocol}_ik_{preset}_success_seed_{entry.metrics['seed']}"] == row["hands"][hand]["per_seed"][seed_index]
                 assert entry.metrics[f"{protocol}_ik_{preset}_success_all_seeds"] == row["hands"][hand]["success"]
                 assert row["checkpoint_sha256_by_seed"][str(entry.metrics["seed"])][hand] == entry.sha256
+
+
+def test_a_first_stage_keeps_the_chosen_rows_and_their_encoder_sources(data, tmp_path):
+    from gmpp_models.experiments.recipe import only_rows
+
+    (tmp_path / "t.yaml").write_text(RECIPE.replace("EXTRA", str(data / "extra.h5")))
+    recipe = load_recipe(tmp_path / "t.yaml")
+    first = only_rows(recipe, ["GM", "GM++"])
+    full, staged = (training_plan(r, data / "main.h5", tmp_path / "run", "small") for r in (recipe, first))
+    assert [p["config"] for p in staged] == [p["config"] for p in full if p["row"].label != "GM++ aug"]  # the same runs
+    with pytest.raises(GmppError, match="choose that row too"):
+        only_rows(recipe, ["GM++"])
+    with pytest.raises(GmppError, match="has no row"):
+        only_rows(recipe, ["GM+++"])
