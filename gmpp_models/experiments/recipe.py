@@ -119,13 +119,13 @@ def _checked_zoo(path: Path, zoo: dict, rows: list[Row], seeds: list[int]) -> di
     return dict(zoo)
 
 
-VALIDATION_KEYS = {"hands", "rows", "baselines", "candidates", "criterion"}
+VALIDATION_KEYS = {"hands", "rows", "baselines", "candidates", "criterion", "eval"}
 CANDIDATE_SETTINGS = ("epochs", "lr", "batch_size")
 
 
 def _check_validation(path: Path, validation: dict, rows: list[Row]) -> None:
     if set(validation) - VALIDATION_KEYS or not {"hands", "candidates", "criterion"} <= set(validation):
-        raise GmppError(f"{path}: validation needs hands, candidates and criterion (and may have rows, baselines)")
+        raise GmppError(f"{path}: validation needs hands, candidates and criterion (and may have rows, baselines, eval)")
     candidates = validation["candidates"]
     if not isinstance(candidates, dict) or not candidates or set(candidates) - set(CANDIDATE_SETTINGS):
         raise GmppError(f"{path}: validation candidates set {', '.join(CANDIDATE_SETTINGS)} to lists of values, got {candidates!r}")
@@ -183,6 +183,7 @@ def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
         hands=tuple(recipe.validation["hands"]),
         rows=rows,
         baselines=tuple(recipe.validation.get("baselines", recipe.baselines)),
+        eval={**recipe.eval, **(recipe.validation.get("eval") or {})},
         scales=scales,
         seeds=(recipe.seeds[0],) if recipe.seeds else (),
         validation={},

@@ -4,7 +4,7 @@
 
 Training runs go to `out/train/<split>/<row>/` (`out/train/seed_<s>/...` for a recipe with training seeds),
 the evaluation to `out/eval/` (table.md/.csv/.png; `out/eval/ik_<preset>/` for each IK preset when the recipe
-asks for several). Both resume: a finished training run is reused, an interrupted one continues from its last
+lists them). Both resume: a finished training run is reused, an interrupted one continues from its last
 checkpoint. On CPU the runs train side by side over `workers` processes, one torch thread each (the weights do
 not depend on it). A row's `extra_data: embedded` is the embedded procedural hands' grasps, preprocessed
 into `out/extra/embedded.h5` with the dataset's own settings.
@@ -86,7 +86,7 @@ def run_experiment(
         generation = GenerationConfig(
             ranks=tuple(settings.get("ranks", GEOMATCH_RANKS)), candidates=int(settings.get("candidates", 1)), ik=IKConfig(preset=preset)
         )
-        folder = out / "eval" / (f"ik_{preset}" if len(presets) > 1 else "")
+        folder = out / "eval" / (f"ik_{preset}" if isinstance(settings.get("ik"), list) else "")
         if on_stage:
             on_stage(f"evaluate (IK {preset})")
         reports[preset] = evaluate(

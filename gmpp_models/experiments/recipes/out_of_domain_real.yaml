@@ -21,6 +21,8 @@ validation:
   baselines: [random, dataset]
   candidates: {epochs: [3, 6]}
   criterion: {row: GeoMatch++, protocol: gendexgrasp, ik: geomatch}
+  # only what the criterion reads: strict and the gmpp preset made the validation ~4x longer than 2 cores allow
+  eval: {protocols: [gendexgrasp], ik: [geomatch]}
 # the seed-0 checkpoints of these rows ship in the zoo (`gmpp experiment publish`), metrics copied from the reports
 zoo: {seed: 0, rows: {GeoMatch: realhand_geomatch, GeoMatch++: realhand_geomatchpp, GeoMatch++ + procedural hands: realhand_geomatchpp_augmented}}
 scales:
