@@ -117,15 +117,19 @@ def run(
     rows: Optional[str] = typer.Option(
         None, "--rows", help="Only these rows (comma-separated labels) and the baselines: a first stage; the full run reuses what it trained and evaluated."
     ),
+    protocols: Optional[str] = typer.Option(None, "--protocols", help="Only these of the recipe's protocols (comma-separated): a stage."),
+    ik: Optional[str] = typer.Option(None, "--ik", help="Only these of the recipe's IK presets (comma-separated): a stage."),
     json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ):
     """Train every row of a recipe (reusing finished runs), evaluate with its baselines, print the table."""
     from gmpp_models.experiments import load_recipe, run_experiment
-    from gmpp_models.experiments.recipe import only_rows
+    from gmpp_models.experiments.recipe import only_rows, with_evaluation
 
     recipe = load_recipe(name)
     if rows:
-        recipe = only_rows(recipe, [label.strip() for label in rows.split(",")])
+        recipe = only_rows(recipe, split_names([rows]))
+    if protocols or ik:
+        recipe = with_evaluation(recipe, split_names([protocols]) if protocols else None, split_names([ik]) if ik else None)
     claim_output(out, resumable=True)  # run again to resume
     progress, new_callbacks = train_progress()
     with progress:

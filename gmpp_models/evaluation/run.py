@@ -8,9 +8,10 @@ results (.json) lie under `out/<method>/seed_<s>/`; a finished (method, seed) wh
 instead of recomputed, so an interrupted evaluation resumes. The report (`report.json`) holds per-hand counts,
 success rates with 95 % Wilson intervals (pooled over seeds), the spread over seeds and diversity.
 
-Several protocols side by side: the same generated grasps are simulated under each (results.json for the first,
-results.<protocol>.json for the others); the report's `methods` are the first protocol's rows (put the
-paper-faithful preset first) and `by_protocol` holds every protocol's rows.
+Several protocols side by side: the same generated grasps are simulated under each (results.json for the first
+simulated, results.<protocol>.json for the others; done.json records which); the report's `methods` are the
+first protocol's rows (put the paper-faithful preset first) and `by_protocol` holds every protocol's rows. A
+protocol added later is simulated on the stored grasps alone.
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ def evaluate(
             method = by_seed.get(seed, by_seed.get(None))
             if on_stage:
                 on_stage(f"{label} seed {seed}")
-            per_seed.append(_run_one(method, inputs, assets, names, specs, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
+            per_seed.append(_run_one(method, inputs, assets, specs, with_seed(generation, seed), seed, out, workers, on_grasp, ray))
             used.append(method)
         for spec in specs:
             by_protocol[spec.name].append(_method_row(used, [{"seed": s["seed"], "hands": s["by_protocol"][spec.name]} for s in per_seed]))
@@ -177,14 +178,13 @@ def evaluate(
     return report
 
 
-def _settings_key(method: Method, protocols: list[str], protocol_shas: list[str], generation: GenerationConfig, seed: int, inputs) -> str:
+def _settings_key(method: Method, generation: GenerationConfig, seed: int, inputs) -> str:
+    """What decides a (method, seed)'s generated grasps; each protocol's simulation of them is recorded apart."""
     sources = {hand: source.identity() for hand, source in method.sources.items()}
     text = json.dumps(
         {
             "sources": sources,
             "objects": method.objects,
-            "protocol": protocols,
-            "protocol_sha256": protocol_shas,
             "generation": generation.to_dict(),
             "seed": seed,
             "inputs": inputs.config,
@@ -219,7 +219,6 @@ def _run_one(
     method: Method,
     inputs,
     assets,
-    protocols: list[str],
     specs: list,
     generation: GenerationConfig,
     seed: int,
@@ -228,45 +227,61 @@ def _run_one(
     on_grasp,
     ray: str | None = None,
 ) -> dict:
-    """Generate one (method, seed) and simulate it under every protocol; resumes from a matching finished run.
+    """Generate one (method, seed) and simulate it under every protocol. Resumes per protocol: grasps generated
+    under the same settings are kept, and a protocol already simulated on them (same protocol sha256) is read
+    back, so adding a protocol to a finished evaluation simulates only that one.
     Returns {"seed", "hands" (the first protocol's), "by_protocol": {name: hands}}."""
     from gmpp_data.paths import atomic_write
-    from gmpp_data.simulation import evaluate_grasp_file
-    from gmpp_data.simulation.results import write_results
 
     folder = out / label_folder(method.label) / f"seed_{seed}"
     done = folder / "done.json"
-    key = _settings_key(method, protocols, [spec.sha256 for spec in specs], generation, seed, inputs)
-    if done.is_file():
-        record = json.loads(done.read_text())
-        if record.get("key") == key:
-            return record["summary"]
-    from gmpp_data.parallel import pmap
-
-    tasks = [(source, hand, method.objects, inputs, generation, assets) for hand, source in method.sources.items()]
-    blocks = dict(pmap(generate_grasps, tasks, workers, ray, initializer=_one_torch_thread))
-    generated = [blocks[index] for index in range(len(tasks))]
+    key = _settings_key(method, generation, seed, inputs)
+    record = json.loads(done.read_text()) if done.is_file() else {}
+    if record.get("key") != key or "protocols" not in record:
+        record = {"key": key, "protocols": {}}  # generated under other settings (or by an older gmpp): redo
     grasps = folder / "grasps.pt"
-    write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
+    if not record["protocols"] or not grasps.is_file():
+        from gmpp_data.parallel import pmap
+
+        tasks = [(source, hand, method.objects, inputs, generation, assets) for hand, source in method.sources.items()]
+        blocks = dict(pmap(generate_grasps, tasks, workers, ray, initializer=_one_torch_thread))
+        generated = [blocks[index] for index in range(len(tasks))]
+        write_generated(grasps, generated, provenance={"method": method.label, "checkpoints": method.checkpoints, "seed": seed})
+        record = {"key": key, "protocols": {}, "ik": {block.hand: block.summary() for block in generated}}
     summary = {"seed": seed, "by_protocol": {}}
-    for k, spec in enumerate(specs):
-        results, _ = evaluate_grasp_file(grasps, assets, spec, seed=seed, workers=workers, on_result=(lambda record: on_grasp()) if on_grasp else None, ray=ray)
-        write_results(folder / ("results.json" if k == 0 else f"results.{safe_name(spec.name)}.json"), results)
-        hands = {}
-        for block in generated:
-            counts = results["counts"]["per_hand"].get(block.hand, {"grasps": 0, "succeeded": 0})
-            diversity = results["diversity"].get(block.hand, {})
-            hands[block.hand] = {
-                "grasps": counts["grasps"],
-                "succeeded": counts["succeeded"],
-                "joint_std": diversity.get("joint_std"),
-                "dro_std": diversity.get("dro_std"),
-                "ik": block.summary(),
-            }
-        summary["by_protocol"][spec.name] = hands
+    for spec in specs:
+        stored = record["protocols"].get(spec.name)
+        if stored is None or stored["sha256"] != spec.sha256:
+            stored = _simulate_protocol(grasps, folder, record, spec, assets, seed, workers, on_grasp, ray)
+            record["protocols"][spec.name] = stored
+            atomic_write(done, (json.dumps(record, indent=1) + "\n").encode())
+        summary["by_protocol"][spec.name] = stored["hands"]
     summary["hands"] = summary["by_protocol"][specs[0].name]
-    atomic_write(done, (json.dumps({"key": key, "summary": summary}, indent=1) + "\n").encode())
     return summary
+
+
+def _simulate_protocol(grasps: Path, folder: Path, record: dict, spec, assets, seed: int, workers: int, on_grasp, ray) -> dict:
+    """Simulate the generated grasps under one protocol into its results file (`results.json` for the first
+    protocol simulated in this folder, `results.<name>.json` for later ones); per hand counts and diversity."""
+    from gmpp_data.simulation import evaluate_grasp_file
+    from gmpp_data.simulation.results import write_results
+
+    taken = {entry["file"] for name, entry in record["protocols"].items() if name != spec.name}
+    name = "results.json" if "results.json" not in taken else f"results.{safe_name(spec.name)}.json"
+    results, _ = evaluate_grasp_file(grasps, assets, spec, seed=seed, workers=workers, on_result=(lambda r: on_grasp()) if on_grasp else None, ray=ray)
+    write_results(folder / name, results)
+    hands = {}
+    for hand, ik in record["ik"].items():
+        counts = results["counts"]["per_hand"].get(hand, {"grasps": 0, "succeeded": 0})
+        diversity = results["diversity"].get(hand, {})
+        hands[hand] = {
+            "grasps": counts["grasps"],
+            "succeeded": counts["succeeded"],
+            "joint_std": diversity.get("joint_std"),
+            "dro_std": diversity.get("dro_std"),
+            "ik": ik,
+        }
+    return {"sha256": spec.sha256, "file": name, "hands": hands}
 
 
 def _one_torch_thread() -> None:

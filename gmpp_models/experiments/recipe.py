@@ -166,6 +166,24 @@ def only_rows(recipe: Recipe, labels: list[str]) -> Recipe:
     return replace(recipe, rows=rows)
 
 
+def with_evaluation(recipe: Recipe, protocols: list[str] | None = None, ik: list[str] | None = None) -> Recipe:
+    """The recipe evaluated under only some of its protocols / IK presets (a stage: the full run simulates only
+    what is missing). Each must be one of the recipe's, so a stage never reports what the recipe does not."""
+    from dataclasses import replace
+
+    settings = dict(recipe.eval)
+    for key, chosen in (("protocols", protocols), ("ik", ik)):
+        if not chosen:
+            continue
+        listed = settings.get(key, [])
+        listed = [listed] if isinstance(listed, str) else list(listed)
+        unknown = [c for c in chosen if c not in listed]
+        if unknown:
+            raise GmppError(f"experiment '{recipe.name}' evaluates {key} {', '.join(listed) or 'none'}, not {unknown[0]}")
+        settings[key] = [c for c in listed if c in chosen]  # the recipe's order: the paper-faithful first
+    return replace(recipe, eval=settings)
+
+
 def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
     """The recipe on its validation protocol with one candidate's settings: split `validate` over the
     validation hands, the validated rows (and their encoder sources), one training seed."""

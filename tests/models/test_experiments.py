@@ -195,3 +195,14 @@ def test_a_first_stage_keeps_the_chosen_rows_and_their_encoder_sources(data, tmp
         only_rows(recipe, ["GM++"])
     with pytest.raises(GmppError, match="has no row"):
         only_rows(recipe, ["GM+++"])
+
+
+def test_an_evaluation_stage_keeps_to_the_recipes_protocols_and_presets():
+    from gmpp_models.experiments.recipe import with_evaluation
+
+    recipe = load_recipe("out_of_domain_real")
+    stage = with_evaluation(recipe, ["gendexgrasp"], ["geomatch"])
+    assert stage.eval["protocols"] == ["gendexgrasp"] and stage.eval["ik"] == ["geomatch"] and stage.eval["ranks"] == recipe.eval["ranks"]
+    assert with_evaluation(recipe, ["strict", "gendexgrasp"]).eval["protocols"] == ["gendexgrasp", "strict"]  # the recipe's order
+    with pytest.raises(GmppError, match="not dro"):
+        with_evaluation(recipe, ["dro"])

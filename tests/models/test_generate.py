@@ -305,6 +305,23 @@ def test_evaluate_reports_protocols_side_by_side(small_data, tmp_path):
         evaluate(methods, DatasetInputs(small_data), None, ["strict", "strict"], config, [0], tmp_path / "eval2")
 
 
+def test_a_protocol_added_later_simulates_only_itself_on_the_stored_grasps(small_data, tmp_path):
+    methods = [Method.baseline("random", ["proc_tri3"], ["primitive+can"])]
+    config = GenerationConfig(ranks=(0, 1), ik=QUICK_IK)
+    both = evaluate(methods, DatasetInputs(small_data), None, ["gendexgrasp", "strict"], config, [0], tmp_path / "both")
+    evaluate(methods, DatasetInputs(small_data), None, ["gendexgrasp"], config, [0], tmp_path / "staged")
+    folder = tmp_path / "staged" / "random" / "seed_0"
+    stamps = {name: (folder / name).stat().st_mtime_ns for name in ("grasps.pt", "results.json")}
+    staged = evaluate(methods, DatasetInputs(small_data), None, ["gendexgrasp", "strict"], config, [0], tmp_path / "staged")
+    assert {name: (folder / name).stat().st_mtime_ns for name in stamps} == stamps  # not regenerated, not resimulated
+    assert (folder / "results.strict.json").is_file()
+    counts = lambda report, protocol: [(h["succeeded"], h["grasps"], h["joint_std"]) for h in report["by_protocol"][protocol][0]["hands"].values()]  # noqa: E731
+    for protocol in ("gendexgrasp", "strict"):  # the same numbers as simulating both at once (timings aside)
+        assert counts(staged, protocol) == counts(both, protocol)
+    strict_first = evaluate(methods, DatasetInputs(small_data), None, ["strict", "gendexgrasp"], config, [0], tmp_path / "staged")
+    assert counts(strict_first, "strict") == counts(both, "strict") and strict_first["protocol"] == "strict"
+
+
 def test_methods_of_one_label_merge_into_one_row():
     model_a, model_b = create_model("geomatch_small"), create_model("geomatch_small")
     a = Method("GeoMatch", {"h1": model_a}, ["o1"])
