@@ -30,4 +30,5 @@ scales:
   # preprocess at 512 object / 256 gripper points (docs/results/out_of_domain_real/README.md); fixed before
   # validation: lr and batch from the demo; BCE positive weights balanced for 20-point patches of 512 points
   # ((512 - 20) / 20 ~ 25); input_scale 20 for ~0.1 m clouds (as every small scale)
-  small: {suffix: _small, epochs: 3, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 25.0, ar_pos_weight: 25.0}}
+  # epochs: 6, chosen by the validation (docs/results/out_of_domain_real/validation/validation.md, 2026-12-18)
+  small: {suffix: _small, epochs: 6, batch_size: 16, lr: 0.001, model_args: {input_scale: 20.0, contact_pos_weight: 25.0, ar_pos_weight: 25.0}}
