@@ -15,7 +15,7 @@ from typing import Optional
 import typer
 
 from cli.common import claim_output, console, handles_errors
-from cli.experiment import print_report, train_progress
+from cli.experiment import print_report, with_progress
 
 
 @handles_errors
@@ -30,17 +30,6 @@ def demo(
 
     claim_output(out, resumable=True)  # run again to resume
 
-    progress, new_callbacks = train_progress()
-    with progress:
-        task = progress.add_task("demo", total=None, item="")
-        report = run_demo(
-            out,
-            seed,
-            workers,
-            epochs,
-            on_stage=lambda stage: progress.update(task, item=stage),
-            train_callbacks=new_callbacks,
-            on_grasp=lambda: progress.update(task, advance=1),
-        )
+    report = with_progress(lambda **hooks: run_demo(out, seed, workers, epochs, **hooks), "demo")
     print_report(report, out)
     console.print("the rows: a small GeoMatch++ for each held-out hand, random contacts, and the dataset's own contacts (the ceiling); same IK and simulator")

@@ -93,6 +93,15 @@ def train_progress():
     return progress, new_callbacks
 
 
+def with_progress(work, label: str = "simulate"):
+    """`work(on_stage=, train_callbacks=, on_grasp=)` under one progress display: a bar per training run and a
+    counter of simulated grasps labelled with the current stage."""
+    progress, new_callbacks = train_progress()
+    with progress:
+        task = progress.add_task(label, total=None, item="")
+        return work(on_stage=lambda stage: progress.update(task, item=stage), train_callbacks=new_callbacks, on_grasp=lambda: progress.update(task, advance=1))
+
+
 def print_report(report: dict, out: Path) -> None:
     from gmpp_models.evaluation.tables import markdown_table
 
@@ -131,23 +140,7 @@ def run(
     if protocols or ik:
         recipe = with_evaluation(recipe, split_names([protocols]) if protocols else None, split_names([ik]) if ik else None)
     claim_output(out, resumable=True)  # run again to resume
-    progress, new_callbacks = train_progress()
-    with progress:
-        grasps = progress.add_task("simulate", total=None, item="")
-        report = run_experiment(
-            recipe,
-            data,
-            out,
-            scale,
-            assets,
-            seed,
-            seeds,
-            epochs,
-            workers,
-            on_stage=lambda stage: progress.update(grasps, item=stage),
-            train_callbacks=new_callbacks,
-            on_grasp=lambda: progress.update(grasps, advance=1),
-        )
+    report = with_progress(lambda **hooks: run_experiment(recipe, data, out, scale, assets, seed, seeds, epochs, workers, **hooks))
     if json:
         print_json(report)
         return
@@ -171,20 +164,7 @@ def validate(
 
     recipe = load_recipe(name)
     claim_output(out, resumable=True)
-    progress, new_callbacks = train_progress()
-    with progress:
-        grasps = progress.add_task("simulate", total=None, item="")
-        record = run_validation(
-            recipe,
-            data,
-            out,
-            scale,
-            assets,
-            workers,
-            on_stage=lambda stage: progress.update(grasps, item=stage),
-            train_callbacks=new_callbacks,
-            on_grasp=lambda: progress.update(grasps, advance=1),
-        )
+    record = with_progress(lambda **hooks: run_validation(recipe, data, out, scale, assets, workers, **hooks))
     console.print((Path(out) / "validation.md").read_text())
     console.print(f"chosen: {record['chosen']} (write it into the recipe's scale before the test run)")
 

@@ -57,25 +57,15 @@ def build_splits(objects: list[str], hands: list[str], seed: int) -> dict[str, d
     hands = sorted(hands)
     splits = {"objects": {"kind": "objects", "rule": rule, "train_objects": train, "test_objects": test, "train_hands": hands, "test_hands": hands}}
     if len(hands) > 1:
-        for hand in hands:
-            splits[f"holdout_{hand}"] = {
-                "kind": "holdout_hand",
-                "rule": f"{rule}; hand {hand} held out",
-                "train_objects": train,
-                "test_objects": test,
-                "train_hands": [h for h in hands if h != hand],
-                "test_hands": [hand],
-            }
         validate = validation_objects(train, seed)
-        if validate:
-            fit = [o for o in train if o not in validate]
-            for hand in hands:
-                splits[f"val_holdout_{hand}"] = {
-                    "kind": "validation_holdout_hand",
-                    "rule": f"validation: {len(validate)} of the {len(train)} training objects (seed {seed}); hand {hand} held out; no test object",
-                    "train_objects": fit,
-                    "test_objects": validate,
-                    "train_hands": [h for h in hands if h != hand],
-                    "test_hands": [hand],
-                }
+        fit = [o for o in train if o not in validate]
+        for hand in hands:
+            splits[f"holdout_{hand}"] = _holdout("holdout_hand", f"{rule}; hand {hand} held out", train, test, hands, hand)
+            if validate:
+                rule_v = f"validation: {len(validate)} of the {len(train)} training objects (seed {seed}); hand {hand} held out; no test object"
+                splits[f"val_holdout_{hand}"] = _holdout("validation_holdout_hand", rule_v, fit, validate, hands, hand)
     return splits
+
+
+def _holdout(kind: str, rule: str, train: list[str], test: list[str], hands: list[str], hand: str) -> dict:
+    return {"kind": kind, "rule": rule, "train_objects": train, "test_objects": test, "train_hands": [h for h in hands if h != hand], "test_hands": [hand]}
