@@ -180,11 +180,13 @@ def publish(
     """Copy a finished experiment's reports into --results and its zoo rows' checkpoints into the zoo, with
     metrics copied from those reports."""
     from gmpp_models.experiments import load_recipe
-    from gmpp_models.experiments.publish import copy_results, publish_zoo
+    from gmpp_models.experiments.publish import copy_results, publish_zoo, write_summary
     from gmpp_models.zoo import zoo_dir
 
     recipe = load_recipe(name)
     reports = copy_results(run, results)
+    if recipe.comparisons:
+        console.print(f"wrote {write_summary(recipe, reports, results)}")
     for path in publish_zoo(recipe, run, reports, zoo or zoo_dir()):
         console.print(f"wrote {path}")
     console.print(f"wrote {results}: " + ", ".join(str(p) for p in reports.values()))

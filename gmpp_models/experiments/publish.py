@@ -17,6 +17,7 @@ import shutil
 from pathlib import Path
 
 from gmpp_data.errors import GmppError
+from gmpp_data.stats import difference_interval
 from gmpp_models.evaluation.run import label_folder
 from gmpp_models.experiments.recipe import Recipe
 from gmpp_models.training import TrainConfig
@@ -119,3 +120,67 @@ def publish_zoo(recipe: Recipe, run: Path, reports: dict[str, Path], zoo: Path) 
             path.write_text(json.dumps(entry, indent=2) + "\n")
             written.append(path)
     return written
+
+
+def _pct(value) -> str:
+    return "-" if value is None else f"{100 * value:.1f}"
+
+
+def comparison(report_rows: list[dict], a: str, b: str) -> dict | None:
+    """Row `a` against row `b` in one protocol's rows: the pooled success difference over the hands with
+    Newcombe's interval, the per-seed differences of the hand means, and per hand; None if either is missing."""
+    rows = {r["label"]: r for r in report_rows}
+    if a not in rows or b not in rows:
+        return None
+    first, second = rows[a], rows[b]
+
+    def counts(row, hands):
+        return sum(row["hands"][h]["succeeded"] for h in hands), sum(row["hands"][h]["grasps"] for h in hands)
+
+    hands = [h for h in first["hands"] if h in second["hands"]]
+    d, low, high = difference_interval(*counts(first, hands), *counts(second, hands))
+    per_seed = [x - y for x, y in zip(first["mean"]["per_seed"], second["mean"]["per_seed"])]
+    by_hand = {h: list(difference_interval(*counts(first, [h]), *counts(second, [h]))) for h in hands}
+    return {"a": a, "b": b, "difference": d, "interval": [low, high], "per_seed": per_seed, "by_hand": by_hand}
+
+
+def write_summary(recipe: Recipe, reports: dict[str, Path], results: Path) -> Path:
+    """`results/summary.md` and `.json`: for every IK preset and protocol the recipe's comparisons (its fixed
+    questions), from the reports."""
+    from gmpp_data.paths import atomic_write
+
+    record = {"experiment": recipe.name, "comparisons": [list(c) for c in recipe.comparisons], "by_ik_preset": {}}
+    lines = [
+        f"# `{recipe.name}`: the pre-registered comparisons",
+        "",
+        f"Written by `gmpp experiment publish {recipe.name}` from the reports in `eval/`; do not edit by hand.",
+        "Each line: row A's success minus row B's, pooled over the held-out hands (points), with Newcombe's 95 % interval",
+        "for a difference of two proportions; then the difference per training seed (hand means) and per hand.",
+        "An interval that holds 0 does not tell A from B.",
+    ]
+    for preset, path in reports.items():
+        report = json.loads(Path(path).read_text())
+        record["by_ik_preset"][preset] = {}
+        for protocol, rows in report["by_protocol"].items():
+            lines += [
+                "",
+                f"## IK preset `{preset}`, protocol `{protocol}`",
+                "",
+                "| A | B | A - B [95 %] | per seed | per hand [95 %] |",
+                "|---|---|---|---|---|",
+            ]
+            found = []
+            for a, b in recipe.comparisons:
+                c = comparison(rows, a, b)
+                if c is None:
+                    lines.append(f"| {a} | {b} | not run yet | | |")
+                    continue
+                found.append(c)
+                hands = "; ".join(f"{h} {100 * v[0]:+.1f} [{100 * v[1]:+.1f}, {100 * v[2]:+.1f}]" for h, v in c["by_hand"].items())
+                seeds = ", ".join(f"{100 * x:+.1f}" for x in c["per_seed"])
+                lines.append(f"| {a} | {b} | {100 * c['difference']:+.1f} [{100 * c['interval'][0]:+.1f}, {100 * c['interval'][1]:+.1f}] | {seeds} | {hands} |")
+            record["by_ik_preset"][preset][protocol] = found
+    results = Path(results)
+    atomic_write(results / "summary.json", (json.dumps(record, indent=1) + "\n").encode())
+    atomic_write(results / "summary.md", ("\n".join(lines) + "\n").encode())
+    return results / "summary.md"

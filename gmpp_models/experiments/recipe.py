@@ -52,6 +52,7 @@ class Recipe:
     test_hands: tuple[str, ...] = ()  # split `objects`: the hands the table reports (default: every trained hand)
     validation: dict = field(default_factory=dict)
     zoo: dict = field(default_factory=dict)  # {seed, rows: {label: entry prefix}}: what `publish_zoo` ships
+    comparisons: tuple[tuple[str, str], ...] = ()  # (row, against row): the questions the summary answers
 
 
 def list_recipes() -> list[str]:
@@ -64,7 +65,7 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     if not path.is_file():
         raise GmppError(f"unknown experiment '{name_or_path}' (recipes: {', '.join(list_recipes())}; or a YAML file)")
     raw = load_yaml_file(path, "recipe")
-    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation", "test_hands", "zoo"}
+    known = {"name", "description", "paper", "split", "hands", "rows", "baselines", "eval", "scales", "seeds", "validation", "test_hands", "zoo", "comparisons"}
     if not isinstance(raw, dict) or set(raw) - known or not {"name", "split", "hands", "rows"} <= set(raw):
         raise GmppError(f"{path}: a recipe needs name, split, hands and rows (and may have {', '.join(sorted(known - {'name', 'split', 'hands', 'rows'}))})")
     if raw["split"] not in SPLITS:
@@ -105,7 +106,16 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
         tuple(raw.get("test_hands") or ()),
         validation,
         _checked_zoo(path, raw.get("zoo") or {}, rows, seeds),
+        _checked_comparisons(path, raw.get("comparisons") or [], rows, raw.get("baselines") or []),
     )
+
+
+def _checked_comparisons(path: Path, comparisons: list, rows: list[Row], baselines: list[str]) -> tuple[tuple[str, str], ...]:
+    labels = [r.label for r in rows] + list(baselines)
+    for pair in comparisons:
+        if not isinstance(pair, list) or len(pair) != 2 or any(label not in labels for label in pair):
+            raise GmppError(f"{path}: each comparison is [row, other row or baseline], got {pair!r}")
+    return tuple(tuple(pair) for pair in comparisons)
 
 
 def _checked_zoo(path: Path, zoo: dict, rows: list[Row], seeds: list[int]) -> dict:
@@ -206,6 +216,7 @@ def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
         seeds=(recipe.seeds[0],) if recipe.seeds else (),
         validation={},
         zoo={},
+        comparisons=(),
     )
 
 

@@ -206,3 +206,21 @@ def test_an_evaluation_stage_keeps_to_the_recipes_protocols_and_presets():
     assert with_evaluation(recipe, ["strict", "gendexgrasp"]).eval["protocols"] == ["gendexgrasp", "strict"]  # the recipe's order
     with pytest.raises(GmppError, match="not dro"):
         with_evaluation(recipe, ["dro"])
+
+
+def test_a_comparison_is_the_pooled_difference_with_newcombes_interval():
+    from gmpp_data.stats import difference_interval
+    from gmpp_models.experiments.publish import comparison
+
+    def row(label, counts, per_seed):
+        hands = {h: {"succeeded": s, "grasps": n} for h, (s, n) in counts.items()}
+        return {"label": label, "hands": hands, "mean": {"per_seed": per_seed}}
+
+    rows = [row("A", {"h1": (30, 40), "h2": (10, 40)}, [0.6, 0.4]), row("B", {"h1": (20, 40), "h2": (12, 40)}, [0.3, 0.5])]
+    c = comparison(rows, "A", "B")
+    assert c["difference"] == pytest.approx(40 / 80 - 32 / 80)
+    assert c["interval"] == list(difference_interval(40, 80, 32, 80)[1:])
+    assert c["per_seed"] == pytest.approx([0.3, -0.1]) and c["by_hand"]["h2"][0] == pytest.approx(-2 / 40)
+    assert comparison(rows, "A", "C") is None
+    recipe = load_recipe("out_of_domain_real")
+    assert ("GeoMatch++", "GeoMatch") in recipe.comparisons and ("GeoMatch++ + procedural hands", "GeoMatch++") in recipe.comparisons

@@ -87,6 +87,15 @@ def test_wilson_interval_width_at_forty_grasps():
         wilson_interval(5, 4)
 
 
+def test_difference_interval_is_newcombes_method_10():
+    """Newcombe (1998, Statistics in Medicine 17: 873-890), Table II, method 10 (score, no continuity correction)."""
+    from gmpp_models.evaluation.stats import difference_interval
+
+    for (s1, n1, s2, n2), (low, high) in (((56, 70, 48, 80), (0.0524, 0.3339)), ((9, 10, 3, 10), (0.1705, 0.8090))):
+        d, lo, hi = difference_interval(s1, n1, s2, n2)
+        assert d == pytest.approx(s1 / n1 - s2 / n2) and lo == pytest.approx(low, abs=5e-5) and hi == pytest.approx(high, abs=5e-5)
+
+
 # ------------------------------------------------------------------------------------------ generation
 def test_random_contacts_are_seeded_and_in_range():
     a = random_contacts(100, 6, 4, np.random.default_rng(1))

@@ -23,6 +23,13 @@ validation:
   criterion: {row: GeoMatch++, protocol: gendexgrasp, ik: geomatch}
   # only what the criterion reads: strict and the gmpp preset made the validation ~4x longer than 2 cores allow
   eval: {protocols: [gendexgrasp], ik: [geomatch]}
+# the questions, fixed before the test run: each row's mean success minus the other's, with Newcombe's interval
+comparisons:
+  - [GeoMatch++, GeoMatch]                          # the paper's claim
+  - [GeoMatch++ + procedural hands, GeoMatch++]     # does morphology augmentation help
+  - [GeoMatch++ point clouds only, GeoMatch++]      # the paper's Q2: does the morphology matter
+  - [GeoMatch++, random]
+  - [GeoMatch, random]
 # the seed-0 checkpoints of these rows ship in the zoo (`gmpp experiment publish`), metrics copied from the reports
 zoo: {seed: 0, rows: {GeoMatch: realhand_geomatch, GeoMatch++: realhand_geomatchpp, GeoMatch++ + procedural hands: realhand_geomatchpp_augmented}}
 scales:
