@@ -67,12 +67,17 @@ def zoo_metrics(reports: dict[str, Path], label: str, hand: str, seed: int, root
 
 def publish_zoo(recipe: Recipe, run: Path, reports: dict[str, Path], zoo: Path) -> list[Path]:
     """Copy the recipe's `zoo` rows' checkpoints of its zoo seed into `zoo/<prefix>_holdout_<hand>/` and write
-    their entries; returns the entry files."""
+    their entries; returns the entry files. A row that no report has yet (a later stage) is left out."""
     if not recipe.zoo:
         raise GmppError(f"experiment '{recipe.name}' has no zoo section")
     seed = int(recipe.zoo["seed"])
     written = []
+    reported = set()
+    for path in reports.values():
+        reported |= {r["label"] for r in json.loads(Path(path).read_text())["methods"]}
     for label, prefix in recipe.zoo["rows"].items():
+        if label not in reported:
+            continue
         (row,) = [r for r in recipe.rows if r.label == label]
         for hand in recipe.hands:
             source = Path(run) / "train" / (f"seed_{seed}" if recipe.seeds else "") / f"holdout_{hand}" / label_folder(label) / "model"

@@ -103,7 +103,7 @@ def run_experiment(
             about={"name": recipe.name, "scale": scale, "recipe": recipe.source, "description": recipe.description, "paper": recipe.paper},
         )
         write_tables(reports[preset], folder)
-    return reports[presets[0]] if len(presets) == 1 else {**reports[presets[0]], "by_ik_preset": reports}
+    return {**reports[presets[0]], "by_ik_preset": reports} if isinstance(settings.get("ik"), list) else reports[presets[0]]
 
 
 def embedded_like(data: Path, out: Path) -> Path:

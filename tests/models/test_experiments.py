@@ -170,6 +170,7 @@ def test_zoo_metrics_of_experiment_checkpoints_are_their_reports():
     from gmpp_models.zoo import list_zoo
 
     published = [e for e in list_zoo() if "reports" in e.metrics]
+    assert {f"realhand_{m}_holdout_{h}" for m in ("geomatch", "geomatchpp") for h in ("ezgripper", "barrett", "shadowhand")} <= {e.name for e in published}
     for entry in published:
         (hand,) = entry.data["held_out_hands"]
         for preset, path in entry.metrics["reports"].items():
