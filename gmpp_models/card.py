@@ -123,6 +123,7 @@ def model_card(model, meta: dict) -> str:
         "",
         "```python",
         "from gmpp_models import from_pretrained",
+        "",
         'model = from_pretrained("THIS_FOLDER")',
         f"contacts = model.predict_contacts(batch, ranks={GEOMATCH_RANKS})",
         "```",
