@@ -262,8 +262,10 @@ def training_plan(
                 folder = root / split / label_folder(row.label)
                 folders[row.label] = folder
                 extra = None
-                if row.extra_data:
-                    extra = (extra_data or {}).get(row.extra_data, row.extra_data)
+                if row.extra_data == "embedded":  # run_experiment preprocesses it there (run.embedded_like)
+                    extra = (extra_data or {}).get("embedded", Path(out) / "extra" / "embedded.h5")
+                elif row.extra_data:
+                    extra = row.extra_data
                     if not Path(extra).is_file():
                         raise GmppError(f"experiment '{recipe.name}': row '{row.label}' trains with extra data '{row.extra_data}', which is not a dataset")
                 config = TrainConfig(

@@ -133,6 +133,10 @@ def test_training_seeds_extra_data_and_validation_of_a_recipe(data, tmp_path):
     (tmp_path / "bad2.yaml").write_text(RECIPE.replace("epochs: [1, 2]", "dropout: [0.1]"))
     with pytest.raises(GmppError, match="candidates set"):
         load_recipe(tmp_path / "bad2.yaml")
+    (tmp_path / "embedded.yaml").write_text(RECIPE.replace("EXTRA", "embedded"))  # prepared by run_experiment, there
+    assert training_plan(load_recipe(tmp_path / "embedded.yaml"), data / "main.h5", tmp_path / "run", "small")[2]["config"].extra_data == str(
+        tmp_path / "run" / "extra" / "embedded.h5"
+    )
     (tmp_path / "bad3.yaml").write_text(RECIPE.replace("EXTRA", str(tmp_path / "missing.h5")))
     with pytest.raises(GmppError, match="not a dataset"):
         training_plan(load_recipe(tmp_path / "bad3.yaml"), data / "main.h5", tmp_path / "run", "small")
