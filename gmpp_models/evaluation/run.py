@@ -26,7 +26,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gmpp_data.errors import GmppError
-from gmpp_data.paths import safe_name
+from gmpp_data.paths import safe_name, sha256_file
 from gmpp_models.evaluation.stats import wilson_interval
 from gmpp_models.generation import GenerationConfig, Source, generate_grasps, with_seed, write_generated
 
@@ -331,18 +331,19 @@ def _method_row(used: list[Method], per_seed: list[dict]) -> dict:
     mean["wilson95"] = list(wilson_interval(total, mean["grasps"]))
     sources = {hand: source.variant for hand, source in method.sources.items()}
     row = {"label": method.label, "checkpoints": method.checkpoints, "sources": sources, "hands": hands, "objects": method.objects, "mean": mean}
-    row["checkpoint_sha256"] = {hand: _weights_sha256(path) for hand, path in method.checkpoints.items() if path}
+    hashes = [{hand: _weights_sha256(path) for hand, path in m.checkpoints.items() if path} for m in used]
+    row["checkpoint_sha256"] = hashes[0]
     if any(m.seed is not None for m in used):
         row["trained_seeds"] = [m.seed for m in used]
         row["checkpoints_by_seed"] = {str(m.seed): m.checkpoints for m in used}
-        row["checkpoint_sha256_by_seed"] = {str(m.seed): {h: _weights_sha256(p) for h, p in m.checkpoints.items() if p} for m in used}
+        row["checkpoint_sha256_by_seed"] = {str(m.seed): h for m, h in zip(used, hashes)}
     return row
 
 
 def _weights_sha256(checkpoint: str) -> str | None:
     """sha256 of a checkpoint folder's model.safetensors (None when it is not a local folder with one)."""
     path = Path(checkpoint) / "model.safetensors"
-    return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+    return sha256_file(path) if path.is_file() else None
 
 
 def _mean(values) -> float | None:

@@ -11,14 +11,13 @@ and the row's success over all seeds pooled, with the report they come from.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from pathlib import Path
 
 from gmpp_data.errors import GmppError
+from gmpp_data.paths import sha256_file
 from gmpp_data.stats import difference_interval
-from gmpp_models.evaluation.run import label_folder
 from gmpp_models.experiments.recipe import Recipe
 from gmpp_models.training import TrainConfig
 
@@ -49,11 +48,11 @@ def copy_results(run: Path, results: Path) -> dict[str, Path]:
     return copied
 
 
-def zoo_metrics(reports: dict[str, Path], label: str, hand: str, seed: int, root: Path = Path(".")) -> dict:
-    """Per IK preset and protocol: `hand`'s success with the model of training seed `seed` and over all seeds."""
+def zoo_metrics(reports: dict[str, Path], loaded: dict[str, dict], label: str, hand: str, seed: int) -> dict:
+    """Per IK preset and protocol: `hand`'s success with the model of training seed `seed` and over all seeds
+    (`loaded`: the reports' contents, by preset)."""
     metrics: dict = {"row": label, "seed": seed, "reports": {preset: str(path) for preset, path in reports.items()}}
-    for preset, path in reports.items():
-        report = json.loads((Path(root) / path).read_text())
+    for preset, report in loaded.items():
         position = report["seeds"].index(seed)
         for protocol, rows in report["by_protocol"].items():
             (row,) = [r for r in rows if r["label"] == label]
@@ -67,20 +66,21 @@ def zoo_metrics(reports: dict[str, Path], label: str, hand: str, seed: int, root
 
 def publish_zoo(recipe: Recipe, run: Path, reports: dict[str, Path], zoo: Path) -> list[Path]:
     """Copy the recipe's `zoo` rows' checkpoints of its zoo seed into `zoo/<prefix>_holdout_<hand>/` and write
-    their entries; returns the entry files. A row that no report has yet (a later stage) is left out."""
+    their entries; returns the entry files. A row that no report has yet (a later stage) is left out. The
+    checkpoints are those the reports evaluated (their recorded folders), so the zoo ships what the table scored."""
     if not recipe.zoo:
         raise GmppError(f"experiment '{recipe.name}' has no zoo section")
     seed = int(recipe.zoo["seed"])
+    loaded = {preset: json.loads(Path(path).read_text()) for preset, path in reports.items()}
+    first = {r["label"]: r for r in next(iter(loaded.values()))["methods"]}
     written = []
-    reported = set()
-    for path in reports.values():
-        reported |= {r["label"] for r in json.loads(Path(path).read_text())["methods"]}
     for label, prefix in recipe.zoo["rows"].items():
-        if label not in reported:
+        if not all(label in {r["label"] for r in report["methods"]} for report in loaded.values()):
             continue
         (row,) = [r for r in recipe.rows if r.label == label]
+        checkpoints = first[label].get("checkpoints_by_seed", {}).get(str(seed)) or first[label]["checkpoints"]
         for hand in recipe.hands:
-            source = Path(run) / "train" / (f"seed_{seed}" if recipe.seeds else "") / f"holdout_{hand}" / label_folder(label) / "model"
+            source = Path(checkpoints[hand])
             if not (source / "model.safetensors").is_file():
                 raise GmppError(f"{source}: no trained model (run the experiment first)")
             name = f"{prefix}_holdout_{hand}"
@@ -112,9 +112,9 @@ def publish_zoo(recipe: Recipe, run: Path, reports: dict[str, Path], zoo: Path) 
                 if row.init_encoders and row.init_encoders in recipe.zoo["rows"]
                 else [],
                 "weights": name,
-                "sha256": hashlib.sha256((target / "model.safetensors").read_bytes()).hexdigest(),
+                "sha256": sha256_file(target / "model.safetensors"),
                 "url": None,
-                "metrics": zoo_metrics(reports, label, hand, seed),
+                "metrics": zoo_metrics(reports, loaded, label, hand, seed),
                 "reference_results": {},
                 "notes": f"Seed {seed} of {len(recipe.seeds) or 1} trainings; the metrics are copied from the experiment's reports "
                 "(a test checks them). "

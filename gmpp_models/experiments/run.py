@@ -77,8 +77,8 @@ def run_experiment(
     test_objects = methods[0].objects
     all_hands = list(dict.fromkeys(h for m in methods for h in m.hands))
     methods += [Method.baseline(name, all_hands, test_objects) for name in recipe.baselines]
-    presets = settings.get("ik", "gmpp")
-    presets = [presets] if isinstance(presets, str) else list(presets)
+    listed = isinstance(settings.get("ik"), list)  # a list of presets: one report folder each, ik_<preset>
+    presets = list(settings["ik"]) if listed else [settings.get("ik", "gmpp")]
     protocols = settings.get("protocols", settings.get("protocol", ["gendexgrasp", "strict"]))
     eval_seeds = list(recipe.seeds) if recipe.seeds else list(range(seeds or int(settings.get("seeds", 1))))
     reports = {}
@@ -86,7 +86,7 @@ def run_experiment(
         generation = GenerationConfig(
             ranks=tuple(settings.get("ranks", GEOMATCH_RANKS)), candidates=int(settings.get("candidates", 1)), ik=IKConfig(preset=preset)
         )
-        folder = out / "eval" / (f"ik_{preset}" if isinstance(settings.get("ik"), list) else "")
+        folder = out / "eval" / (f"ik_{preset}" if listed else "")
         if on_stage:
             on_stage(f"evaluate (IK {preset})")
         reports[preset] = evaluate(
@@ -103,7 +103,7 @@ def run_experiment(
             about={"name": recipe.name, "scale": scale, "recipe": recipe.source, "description": recipe.description, "paper": recipe.paper},
         )
         write_tables(reports[preset], folder)
-    return {**reports[presets[0]], "by_ik_preset": reports} if isinstance(settings.get("ik"), list) else reports[presets[0]]
+    return {**reports[presets[0]], "by_ik_preset": reports} if listed else reports[presets[0]]
 
 
 def embedded_like(data: Path, out: Path) -> Path:

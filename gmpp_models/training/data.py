@@ -105,10 +105,9 @@ def _extra_training_data(path: str, info: dict, spec: dict, feature_set: str, au
     if leaked:
         raise GmppError(f"--extra-data {path}: holds {leaked[0]}, which split '{spec['split']}' tests")
     extra = GraspDataset(path, augment=augment, seed=seed, feature_set=feature_set)
-    provenance = json.dumps(extra_info.get("provenance", {}), sort_keys=True).encode()
     record = {
         "dataset": Path(path).name,
-        "provenance_sha256": hashlib.sha256(provenance).hexdigest(),
+        "provenance_sha256": _provenance_sha256(extra_info),
         "hands": sorted(extra_info["hands"]),
         "objects": sorted(extra_info["objects"]),
         "grasps": len(extra),
@@ -116,17 +115,21 @@ def _extra_training_data(path: str, info: dict, spec: dict, feature_set: str, au
     return extra, record
 
 
+def _provenance_sha256(info: dict) -> str:
+    """sha256 of a dataset's provenance record (its input files and versions): what identifies its contents."""
+    return hashlib.sha256(json.dumps(info.get("provenance", {}), sort_keys=True).encode()).hexdigest()
+
+
 def data_spec(path: str, info: dict, split: str, feature_set: str) -> dict:
     """What a model trained on `split` of this dataset saw: stored in config.json as `data`."""
     chosen = info["splits"][split]
     hands = sorted(info["hands"])
     config = info["config"]
-    provenance = json.dumps(info.get("provenance", {}), sort_keys=True).encode()
     return {
         "dataset": Path(path).name,
         "schema_version": info["schema_version"],
         "dataset_gmpp_version": info["gmpp_version"],
-        "provenance_sha256": hashlib.sha256(provenance).hexdigest(),
+        "provenance_sha256": _provenance_sha256(info),
         "preprocess": dict(config),
         "split": split,
         "split_rule": chosen.get("rule", ""),
