@@ -199,17 +199,12 @@ def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
     validation hands, the validated rows (and their encoder sources), one training seed."""
     from dataclasses import replace
 
-    keep = set(recipe.validation.get("rows") or [r.label for r in recipe.rows])
-    rows = tuple(r for r in recipe.rows if r.label in keep)
-    missing = [r.init_encoders for r in rows if r.init_encoders and r.init_encoders not in keep]
-    if missing:
-        raise GmppError(f"experiment '{recipe.name}': a validated row takes encoders from '{missing[0]}', which validation does not train")
+    validated = only_rows(recipe, list(recipe.validation.get("rows") or [r.label for r in recipe.rows]))
     scales = {**recipe.scales, scale: {**(recipe.scales.get(scale) or {}), **candidate}}
     return replace(
-        recipe,
+        validated,
         split="validate",
         hands=tuple(recipe.validation["hands"]),
-        rows=rows,
         baselines=tuple(recipe.validation.get("baselines", recipe.baselines)),
         eval={**recipe.eval, **(recipe.validation.get("eval") or {})},
         scales=scales,
