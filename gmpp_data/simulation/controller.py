@@ -22,6 +22,16 @@ dro (DRO-Grasp ``utils/controller.py``)
     Hands without a link direction in the protocol (gmpp's procedural and built-in hands) get the same rule
     with u = the velocity of the centroid of the links below the joint, which needs no per-hand annotation.
 
+gendexgrasp with ``squeeze`` (gmpp's, not GenDexGrasp's; ``controller.squeeze``, default 'off')
+    GenDexGrasp's step closes only the joints with a touching link below them; the others hold q, so a finger
+    that touches pushes a light object away from fingers that do not close against it (Shadow's dataset grasps
+    under `strict`: docs/results/discrimination/diagnosis.md). 'rest' keeps the Adam step of those joints and
+    gives every other joint the target q + step x sign(dot), dot dro's direction measure below (with the
+    centroid rule for a hand without a link direction): each joint moves step rad the way that brings its links
+    toward the object centre, so the fingers close on the object from all sides. 'all' uses sign(dot) for every
+    joint. Frozen joints keep q; targets beyond a joint limit are stopped by the limit, as the Adam step's.
+    With ``grip: torque`` every joint so moved closes under the constant torque instead (a bounded press).
+
 hold
     Start at q and hold q: a baseline and a test fixture.
 
@@ -63,6 +73,8 @@ def closing_plan(hand, q: np.ndarray, object_mesh: trimesh.Trimesh, controller: 
         return ClosingPlan(joints, joints.copy(), (), -1)
     if controller.kind == "gendexgrasp":
         delta, contacts = gendexgrasp_delta(hand, q, object_mesh, controller, rule, rng)
+        if controller.squeeze != "off":
+            delta = squeeze_delta(hand, q, delta, controller, rule)
         target = joints + delta
         return ClosingPlan(joints, target, _moved(hand, delta), contacts)
     outer, inner = dro_outer_inner(hand, q, controller, rule)
@@ -188,18 +200,47 @@ def adam_step_delta(
     return delta, int(masked.sum())
 
 
+def squeeze_delta(hand, q: np.ndarray, delta: np.ndarray, controller: Controller, rule: HandRule) -> np.ndarray:
+    """The closing step with ``controller.squeeze`` (module docstring): `delta` (DoF,), the Adam step, with every
+    joint it leaves at 0 ('rest') or every joint ('all') set to step x sign(toward_object); a joint the direction
+    rule cannot orient (NaN, frozen) or exactly tangential (0) keeps the Adam step's value ('rest') or 0 ('all')."""
+    signs = np.nan_to_num(np.sign(toward_object(hand, q, rule)), nan=0.0)
+    closing = controller.step * signs
+    if controller.squeeze == "all":
+        return closing
+    return np.where(delta != 0.0, delta, closing)
+
+
 # ------------------------------------------------------------------------------------------ dro
 
 
 def dro_outer_inner(hand, q: np.ndarray, controller: Controller, rule: HandRule) -> tuple[np.ndarray, np.ndarray]:
     """(outer (DoF,), inner (DoF,)): DRO-Grasp's open-then-squeeze targets (module docstring)."""
-    transforms = hand.link_transforms(q)[0]
     joints = np.asarray(q[9:], dtype=np.float64)
     outer, inner = joints.copy(), joints.copy()
     limits = hand.joint_limits
+    for j, dot in enumerate(toward_object(hand, q, rule)):
+        if np.isnan(dot):
+            continue
+        value, lower, upper = joints[j], limits[j, 0], limits[j, 1]
+        if rule.style == "robotiq":  # DRO: "open -> upper, close -> lower"
+            outer[j] = value + controller.outer_fraction * ((value - lower) if dot <= 0 else (value - upper))
+            inner[j] = value + controller.inner_fraction * ((value - upper) if dot <= 0 else (value - lower))
+        else:  # "open -> lower, close -> upper" when increasing the joint moves toward the object
+            outer[j] = value + controller.outer_fraction * ((lower - value) if dot >= 0 else (upper - value))
+            inner[j] = value + controller.inner_fraction * ((upper - value) if dot >= 0 else (lower - value))
+    return outer, inner
+
+
+def toward_object(hand, q: np.ndarray, rule: HandRule) -> np.ndarray:
+    """(DoF,) dro's direction measure per joint (module docstring): > 0 when increasing the joint moves its links
+    toward the object centre (the origin), < 0 when decreasing it does; NaN for frozen joints and for joints
+    without a link direction whose links have no mesh (the controllers leave those at q)."""
+    transforms = hand.link_transforms(q)[0]
     frozen = set(rule.frozen_joints)
     below = None
     full_index = {info.name: f for f, info in enumerate(hand.all_joints)}
+    dots = np.full(hand.dof, np.nan)
     for j, info in enumerate(hand.joints):
         if info.name in frozen:
             continue
@@ -209,7 +250,7 @@ def dro_outer_inner(hand, q: np.ndarray, controller: Controller, rule: HandRule)
             rotation = child[:3, :3]
             motion = np.cross(rotation @ info.axis, rotation @ np.asarray(direction, dtype=np.float64))
             toward = -child[:3, 3] / max(np.linalg.norm(child[:3, 3]), 1e-12)
-            dot = float(motion @ toward)
+            dots[j] = float(motion @ toward)
         else:
             below = downstream_links(hand) if below is None else below
             driven = [(full_index[info.name], 1.0)] + [(full_index[m.name], m.multiplier) for m in hand.coupling.followers(info.name)]
@@ -219,16 +260,9 @@ def dro_outer_inner(hand, q: np.ndarray, controller: Controller, rule: HandRule)
                 if centroid is not None:
                     found = True
                     dot += multiplier * area * float(motion @ (-centroid / max(np.linalg.norm(centroid), 1e-12)))
-            if not found:
-                continue
-        value, lower, upper = joints[j], limits[j, 0], limits[j, 1]
-        if rule.style == "robotiq":  # DRO: "open -> upper, close -> lower"
-            outer[j] = value + controller.outer_fraction * ((value - lower) if dot <= 0 else (value - upper))
-            inner[j] = value + controller.inner_fraction * ((value - upper) if dot <= 0 else (value - lower))
-        else:  # "open -> lower, close -> upper" when increasing the joint moves toward the object
-            outer[j] = value + controller.outer_fraction * ((lower - value) if dot >= 0 else (upper - value))
-            inner[j] = value + controller.inner_fraction * ((upper - value) if dot >= 0 else (lower - value))
-    return outer, inner
+            if found:
+                dots[j] = dot
+    return dots
 
 
 def _subtree_centroid_motion(hand, transforms: np.ndarray, joint: int, links: np.ndarray):

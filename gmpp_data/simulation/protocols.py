@@ -8,6 +8,9 @@ what it names. Unknown sections or keys, wrong types and out-of-range values are
 the file and the key, so a typo never passes silently (gmpp_data/simulation/protocol_files.py reads and checks
 the files; this module is the schema).
 
+A key added after the presets shipped may be marked so that `Protocol.to_dict` leaves it out while it has its
+default (``controller.squeeze``): the presets' recorded parameters and sha256 stay those of before it existed.
+
 Times are written in seconds (the reference projects' step counts times their time steps) and converted to
 pybullet steps at ``physics.time_step`` by `Protocol.steps`, so changing the time step keeps the durations.
 
@@ -20,7 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 
 PRESETS = ("gendexgrasp", "dro", "strict")
@@ -46,11 +49,23 @@ def _field(doc: str, **spec):
     return field(metadata=_spec(doc, **spec))
 
 
-def _rule_field(default, doc: str, **spec):
-    """An optional per-hand rule value."""
+def _rule_field(default, doc: str, *, unrecorded_default: bool = False, **spec):
+    """An optional value (per-hand rules, keys added after a preset shipped). `unrecorded_default`: `to_dict`
+    leaves the key out while it has its default, so that adding it changed no existing protocol's parameters
+    or sha256 (results files and tuning rows keep matching); any other value is recorded."""
+    metadata = {**_spec(doc, **spec), "unrecorded_default": unrecorded_default}
     if isinstance(default, dict):
-        return field(default_factory=dict, metadata=_spec(doc, **spec))
-    return field(default=default, metadata=_spec(doc, **spec))
+        return field(default_factory=dict, metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def _recorded(section) -> dict:
+    """asdict(section) without the `unrecorded_default` keys that have their default."""
+    data = asdict(section)
+    for spec in fields(section):
+        if spec.metadata.get("unrecorded_default") and getattr(section, spec.name) == spec.default:
+            del data[spec.name]
+    return data
 
 
 @dataclass(frozen=True)
@@ -197,6 +212,15 @@ class Controller:
         "s after the closing phase without any push (gravity on, when the test has it) before the first window starts: the object may settle into the grasp",
         low=0.0,
     )
+    squeeze: str = _rule_field(
+        "off",
+        "gendexgrasp: which joints close. 'off': only those the Adam step moves (the joints with a touching link "
+        "below them; GenDexGrasp's); 'rest': those keep the Adam step and every other joint gets a target step rad "
+        "past q toward the object (the sign of dro's direction rule, controller.py); 'all': every joint gets the "
+        "direction rule's target (the Adam step is not used). Frozen joints keep q",
+        choices=("off", "rest", "all"),
+        unrecorded_default=True,
+    )
 
     def rule(self, hand_name: str) -> HandRule:
         return self.hands.get(hand_name, HandRule())
@@ -274,7 +298,7 @@ class Protocol:
         """Every parameter, as plain JSON-friendly data (tuples become lists)."""
         data = {"name": self.name, "version": self.version, "description": self.description, "reference": self.reference}
         for section in SECTIONS:
-            data[section] = plain_data(asdict(getattr(self, section)))
+            data[section] = plain_data(_recorded(getattr(self, section)))
         return data
 
     def derived(self) -> dict:

@@ -68,7 +68,23 @@ CLOSING = (
         {"object.linear_damping": 120.0, "object.angular_damping": 120.0, "physics.solver_iterations": 50},
     ),
 )
-VARIANTS = VARIANTS + REVERTED + CLOSING
+# The squeeze (controller.squeeze): every finger joint closes toward the object, not only the touching ones
+# (Shadow's dataset grasps: the touching fingers push the light object away from fingers that hold q)
+SQUEEZE = (
+    ("strict, squeeze rest", "strict", {"controller.squeeze": "rest"}),
+    ("strict, squeeze all", "strict", {"controller.squeeze": "all"}),
+    (
+        "strict, squeeze rest, torque grip 0.5 N m",
+        "strict",
+        {"controller.squeeze": "rest", "controller.grip": "torque", "controller.grip_torque": 0.5},
+    ),
+    (
+        "strict, squeeze all, torque grip 0.5 N m",
+        "strict",
+        {"controller.squeeze": "all", "controller.grip": "torque", "controller.grip_torque": 0.5},
+    ),
+)
+VARIANTS = VARIANTS + REVERTED + CLOSING + SQUEEZE
 
 
 def hand_sources(report: Path = REPORT) -> dict[str, str]:

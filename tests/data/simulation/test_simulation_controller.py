@@ -1,5 +1,6 @@
 """Closing controllers against independent computations: GenDexGrasp's literal torch loss and Adam step,
-DRO-Grasp's outer/inner rule, and what each does to the fingertips."""
+DRO-Grasp's outer/inner rule, what each does to the fingertips, and the squeeze's closing signs against finite
+differences of forward kinematics."""
 
 from __future__ import annotations
 
@@ -14,7 +15,9 @@ from gmpp_data.simulation import closing_plan, dro_outer_inner, load_protocol
 from gmpp_data.simulation.controller import (
     adam_step_delta,
     downstream_links,
+    gendexgrasp_delta,
     hand_surface_samples,
+    squeeze_delta,
 )
 
 
@@ -133,3 +136,91 @@ def test_hold_controller_and_plan_shapes():
     np.testing.assert_array_equal(plan.start, q[9:])
     np.testing.assert_array_equal(plan.target, q[9:])
     assert plan.moved == ()
+
+
+# ------------------------------------------------------------------------------------------ the squeeze
+
+
+def _subtree_distance(hand, q, joint: int) -> float:
+    """Distance from the object centre (the origin) to the area-weighted centroid of the link meshes that
+    `joint` moves (found by moving it, not from the kinematic tree), by forward kinematics only."""
+    bumped = q.copy()
+    bumped[9 + joint] += 0.3
+    before, after = hand.link_transforms(q)[0], hand.link_transforms(bumped)[0]
+    centres, weights = [], []
+    for index, link in enumerate(hand.link_names):
+        mesh = hand.link_meshes.get(link)
+        if mesh is None or np.allclose(before[index], after[index]):
+            continue
+        pose = before[index]
+        centres.append(pose[:3, :3] @ mesh.centroid + pose[:3, 3])
+        weights.append(mesh.area)
+    return float(np.linalg.norm(np.average(centres, axis=0, weights=weights)))
+
+
+def _closing_signs_by_finite_differences(hand, q, eps=1e-6) -> np.ndarray:
+    """+1 where increasing a joint brings its links' centroid closer to the object centre, -1 where decreasing
+    does: the sign of -d|c|/dq_j, by central differences."""
+    signs = []
+    for j in range(hand.dof):
+        up, down = q.copy(), q.copy()
+        up[9 + j] += eps
+        down[9 + j] -= eps
+        signs.append(-np.sign(_subtree_distance(hand, up, j) - _subtree_distance(hand, down, j)))
+    return np.array(signs)
+
+
+def _pinch_beside_finger0():
+    """proc_pinch2 (two fingers at y = +-0.033 that flex toward y = 0) with the object centre at y = 0.08, beyond
+    finger 0: finger 0 must open (decrease) to move toward it and finger 1 must close (increase)."""
+    hand = load_hand("proc_pinch2")
+    q = np.concatenate([[0.0, -0.08, -0.02], [1, 0, 0, 0, 1, 0], np.full(hand.dof, 0.1)])
+    return hand, q
+
+
+def test_squeeze_all_closes_every_joint_toward_the_object():
+    hand, q = _pinch_beside_finger0()
+    expected = _closing_signs_by_finite_differences(hand, q)
+    np.testing.assert_array_equal(expected, [-1, -1, 1, 1])  # the geometry above, as a sanity check of the helper
+    far = trimesh.creation.icosphere(radius=0.005)  # touches nothing: the Adam step moves no joint
+    protocol = load_protocol("strict", {"controller.squeeze": "all", "controller.step": 0.3})
+    plan = closing_plan(hand, q, far, protocol.controller, np.random.default_rng(0))
+    np.testing.assert_array_equal(plan.start, q[9:])
+    np.testing.assert_allclose(plan.target - q[9:], 0.3 * expected)
+    assert plan.moved == tuple(hand.joint_names)
+    off = closing_plan(hand, q, far, load_protocol("strict").controller, np.random.default_rng(0))
+    assert off.moved == () and np.array_equal(off.target, q[9:])  # GenDexGrasp's step alone: nothing touches
+
+
+def test_squeeze_rest_keeps_the_adam_step_and_frozen_joints():
+    hand, q = _pinch_beside_finger0()
+    expected = _closing_signs_by_finite_differences(hand, q)
+    overrides = {"controller.squeeze": "rest", "controller.hands": {"proc_pinch2": {"frozen_joints": ["finger1_flex1"]}}}
+    controller = load_protocol("strict", overrides).controller
+    adam = np.array([0.5, 0.0, -0.5, 0.0])  # as if finger 0's base and finger 1's base touched
+    delta = squeeze_delta(hand, q, adam, controller, controller.rule("proc_pinch2"))
+    # touched joints keep their Adam step (finger1_flex0 even against the direction rule); the untouched
+    # finger0_flex1 gets step x its sign; the frozen finger1_flex1 stays
+    np.testing.assert_allclose(delta, [0.5, 0.5 * expected[1], -0.5, 0.0])
+    every = squeeze_delta(hand, q, adam, load_protocol("strict", {**overrides, "controller.squeeze": "all"}).controller, controller.rule("proc_pinch2"))
+    np.testing.assert_allclose(every, [*(0.5 * expected[:3]), 0.0])
+
+
+def test_squeeze_off_is_the_default_and_unrecorded():
+    """The presets do not name the key: their parameters and sha256 are those of before it existed."""
+    for name in ("gendexgrasp", "dro", "strict"):
+        protocol = load_protocol(name)
+        assert protocol.controller.squeeze == "off" and "squeeze" not in protocol.to_dict()["controller"]
+        assert load_protocol(name, {"controller.squeeze": "off"}).sha256 == protocol.sha256
+        squeezed = load_protocol(name, {"controller.squeeze": "rest"})
+        assert squeezed.to_dict()["controller"]["squeeze"] == "rest" and squeezed.sha256 != protocol.sha256
+    # with the default, the plan is GenDexGrasp's step itself (same samples)
+    hand = load_hand("proc_pinch2")
+    q = np.concatenate([np.zeros(3), [1, 0, 0, 0, 1, 0], np.full(hand.dof, 0.1)])
+    q[:3] = -hand.keypoint_positions(q)[0].mean(axis=0)
+    box = load_object("primitive+box_small").mesh
+    controller = load_protocol("strict").controller
+    plan = closing_plan(hand, q, box, controller, np.random.default_rng(3))
+    delta, contacts = gendexgrasp_delta(hand, q, box, controller, controller.rule(hand.name), np.random.default_rng(3))
+    np.testing.assert_array_equal(plan.target, q[9:] + delta)
+    assert plan.contact_points == contacts
