@@ -1,4 +1,4 @@
-"""Tuning the strict preset's solver settings: dataset grasps against random contacts, on training objects only.
+"""Tuning the strict preset (solver, drives, reverted factors, the closing): dataset grasps against random contacts, on training objects only.
 
     python -m gmpp_models.evaluation.strict_tuning --assets DATA --count 3 [--hands ezgripper barrett] [--variants ...]
 
@@ -84,7 +84,14 @@ SQUEEZE = (
         {"controller.squeeze": "all", "controller.grip": "torque", "controller.grip_torque": 0.5},
     ),
 )
-VARIANTS = VARIANTS + REVERTED + CLOSING + SQUEEZE
+# The closing speed: the drives' velocity cap (hand.max_velocity; it caps the six root drives too, which move at
+# mm/s under load and never reach it). strict's drives close a 0.5 rad step at K/D x error = at most 0.5 rad/s, so
+# its cap 0.8 never binds; at 0.1 rad/s the step takes 4 s at the cap, then the exponential tail: 6 s of closing
+# leave 0.1 e^-2 = 0.014 rad, less than strict's 0.5 e^-3.33 = 0.018 rad. Measured (Shadow, hold_diagnosis's
+# scene): the object ends the closing where it does under strict (within 1-2 mm; it only gets there slower), so the
+# push is the fingers' sweep, not their speed; the 0.2 rad/s and combined variants were not run
+SPEED = (("strict, drives 0.1 rad/s, closing 6 s", "strict", {"hand.max_velocity": 0.1, "controller.duration": 6.0}),)
+VARIANTS = VARIANTS + REVERTED + CLOSING + SQUEEZE + SPEED
 
 
 def hand_sources(report: Path = REPORT) -> dict[str, str]:
@@ -156,7 +163,7 @@ def markdown(data: dict, variants=VARIANTS) -> str:
     order = {label: i for i, (label, _, _) in enumerate(variants)}
     rows = sorted(data["rows"], key=lambda r: (r["hand"], r["count"], order.get(r["variant"], len(order))))
     lines = [
-        "# Tuning the strict preset's solver settings (training objects only)",
+        "# Tuning the strict preset: solver, drives, reverted factors and the closing (training objects only)",
         "",
         "Written by `python -m gmpp_models.evaluation.strict_tuning` (gmpp_models/evaluation/strict_tuning.py); do not edit by hand.",
         f"Objects: {', '.join(data['objects'])} (GenDexGrasp's training split). Seed {data['seed']}. Per hand n dataset grasps and n random "
