@@ -1,6 +1,6 @@
 """`gmpp demo`: the main job, offline, on the embedded default: the shipped grasps of eleven hands are
-preprocessed, a small GeoMatch++ is trained with each named procedural hand held out in turn, grasps are
-generated for the held-out hand on unseen objects and simulated, against random contacts
+preprocessed, a small GeoMatch++ and a small GeoMatch are trained with each named procedural hand held out in
+turn, grasps are generated for the held-out hand on unseen objects and simulated, against random contacts
 (gmpp_models/experiments/demo.py).
 
 Example:
@@ -32,4 +32,4 @@ def demo(
 
     report = with_progress(lambda **hooks: run_demo(out, seed, workers, epochs, **hooks), "demo")
     print_report(report, out)
-    console.print("the rows: a small GeoMatch++ for each held-out hand, random contacts, and the dataset's own contacts (the ceiling); same IK and simulator")
+    console.print("rows: small GeoMatch++ and GeoMatch per held-out hand, random contacts, the dataset's own contacts (the ceiling); same IK, same simulator")

@@ -1,8 +1,8 @@
 """The demo: the whole loop on the embedded default, offline, on CPU.
 
 The shipped grasps of the procedural hands (gmpp_data/embedded_data, made by `gmpp synthesize`) are
-preprocessed into one dataset; the `demo` recipe then trains a small GeoMatch++ with each hand held out in
-turn, generates grasps for the held-out hand on the unseen objects, simulates them, and compares with
+preprocessed into one dataset; the `demo` recipe then trains a small GeoMatch++ and a small GeoMatch with each
+hand held out in turn, generates grasps for the held-out hand on the unseen objects, simulates them, and compares with
 random contacts and with the dataset's own contacts under the same IK and simulator.
 """
 

@@ -1,5 +1,5 @@
 name: demo
-description: The embedded default end to end on CPU - GeoMatch++ (small, encoders from scratch, geometric AR inputs) on each procedural hand held out, against random contacts and the dataset's own contacts.
+description: The embedded default end to end on CPU - GeoMatch++ and GeoMatch (small, encoders from scratch, geometric AR inputs) on each procedural hand held out, against random contacts and the dataset's own contacts.
 paper: the out-of-domain protocol at demo scale (procedural hands, primitive objects)
 split: holdout
 # hold out each named procedural hand in turn; the six sampled proc_seed<N> hands and the PR2 and Franka grippers
@@ -7,6 +7,7 @@ split: holdout
 hands: [proc_pinch2, proc_tri3, proc_quad4]
 rows:
   - {label: GeoMatch++ (small), model: geomatchpp_scratch}
+  - {label: GeoMatch (small), model: geomatch}   # the paper's baseline, same data, steps, IK and simulator
 baselines: [random, dataset]   # dataset: the shipped grasps' own contacts, the ceiling of IK and simulator
 # 8 grasps per pair from the top 5 % of keypoint 0's map: GeoMatch's ranks 0-100 of 2048 points, scaled to the demo's 1024
 eval: {protocol: gendexgrasp, ik: gmpp, seeds: 1, ranks: [0, 5, 10, 15, 20, 30, 40, 50]}
