@@ -465,7 +465,9 @@ def test_training_plan_of_the_demo_recipe(small_data, tmp_path):
     plan = training_plan(load_recipe(str(tmp_path / "demo2.yaml")), small_data, tmp_path, "small", epochs=3)
     assert [(p["split"], p["config"].model, p["config"].epochs) for p in plan] == [
         ("holdout_proc_pinch2", "geomatchpp_scratch_small", 3),
+        ("holdout_proc_pinch2", "geomatch_small", 3),
         ("holdout_proc_tri3", "geomatchpp_scratch_small", 3),
+        ("holdout_proc_tri3", "geomatch_small", 3),
     ]
     recipe = load_recipe("out_of_domain")
     with pytest.raises(GmppError, match="needs hand ezgripper"):
