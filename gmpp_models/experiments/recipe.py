@@ -215,11 +215,15 @@ def validation_recipe(recipe: Recipe, candidate: dict, scale: str) -> Recipe:
     )
 
 
-def training_plan(
-    recipe: Recipe, data: Path, out: Path, scale: str, seed: int = 0, epochs: int | None = None, extra_data: dict[str, Path] | None = None
-) -> list[dict]:
+def embedded_extra_path(out: Path) -> Path:
+    """Where an experiment run folder keeps the embedded procedural hands' grasps, preprocessed like its dataset
+    (the rows with `extra_data: embedded`; run.embedded_like writes it)."""
+    return Path(out) / "extra" / "embedded.h5"
+
+
+def training_plan(recipe: Recipe, data: Path, out: Path, scale: str, seed: int = 0, epochs: int | None = None) -> list[dict]:
     """Every training run of the experiment, in order: {split, hands, row, seed, config (TrainConfig)}.
-    `extra_data` maps a row's `extra_data` name (e.g. "embedded") to the prepared dataset."""
+    A row's `extra_data: embedded` trains with `embedded_extra_path(out)`, which run_experiment prepares."""
     from gmpp_data.dataset import dataset_info
     from gmpp_models.registry import is_model
     from gmpp_models.training import TrainConfig
@@ -257,8 +261,8 @@ def training_plan(
                 folder = root / split / label_folder(row.label)
                 folders[row.label] = folder
                 extra = None
-                if row.extra_data == "embedded":  # run_experiment preprocesses it there (run.embedded_like)
-                    extra = (extra_data or {}).get("embedded", Path(out) / "extra" / "embedded.h5")
+                if row.extra_data == "embedded":
+                    extra = embedded_extra_path(out)
                 elif row.extra_data:
                     extra = row.extra_data
                     if not Path(extra).is_file():

@@ -23,7 +23,7 @@ from typing import Callable
 
 from gmpp_data.errors import GmppError
 from gmpp_models.defaults import GEOMATCH_RANKS
-from gmpp_models.experiments.recipe import Recipe, candidate_name, training_plan, validation_candidates, validation_recipe
+from gmpp_models.experiments.recipe import Recipe, candidate_name, embedded_extra_path, training_plan, validation_candidates, validation_recipe
 
 
 def run_experiment(
@@ -54,8 +54,9 @@ def run_experiment(
 
     out = Path(out)
     settings = dict(recipe.eval)
-    extra = {"embedded": embedded_like(data, out / "extra")} if any(r.extra_data == "embedded" for r in recipe.rows) else {}
-    plan = training_plan(recipe, data, out, scale, seed, epochs, extra)
+    if any(r.extra_data == "embedded" for r in recipe.rows):
+        embedded_like(data, embedded_extra_path(out))
+    plan = training_plan(recipe, data, out, scale, seed, epochs)
     todo = [
         replace(c, resume=(Path(c.out) / "checkpoints").is_dir() and any((Path(c.out) / "checkpoints").iterdir()))
         for c in (item["config"] for item in plan)
@@ -106,16 +107,16 @@ def run_experiment(
     return {**reports[presets[0]], "by_ik_preset": reports} if listed else reports[presets[0]]
 
 
-def embedded_like(data: Path, out: Path) -> Path:
-    """The embedded procedural hands' grasps preprocessed with `data`'s own settings (reused when present)."""
+def embedded_like(data: Path, path: Path) -> Path:
+    """The embedded procedural hands' grasps preprocessed with `data`'s own settings into `path` (reused when present)."""
     from gmpp_data.dataset import PreprocessConfig, dataset_info, preprocess
     from gmpp_data.embedded import EMBEDDED_GRASPS
 
     stored = dataset_info(data)["config"]
     config = PreprocessConfig(**{f.name: stored[f.name] for f in fields(PreprocessConfig) if f.name in stored})
-    path = Path(out) / "embedded.h5"
+    path = Path(path)
     if not path.is_file():
-        Path(out).mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         preprocess(EMBEDDED_GRASPS, path, config=config)
     return path
 
